@@ -1,0 +1,56 @@
+"""``adherent-lite`` command line: quick access to the model, the chapter map and scenes."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def _info(args) -> int:
+    from adherent_lite.robots import icub
+
+    robot = icub()
+    print(f"model: {robot.urdf_path}")
+    print(f"mass: {robot.mass:.3f} kg, joints: {robot.n_joints}")
+    for name, joints in robot.groups.items():
+        print(f"  {name:10s} ({len(joints):2d}): {', '.join(joints)}")
+    for foot in ("left", "right"):
+        r = robot.sole_rectangle(foot)
+        print(f"  {r.frame}: x [{r.x_min:+.4f}, {r.x_max:+.4f}] y [{r.y_min:+.4f}, {r.y_max:+.4f}] z {r.z:+.4f} m")
+    print(f"pybullet urdf: {robot.pybullet_urdf()}")
+    return 0
+
+
+def _chapters(args) -> int:
+    from adherent_lite.chapters import CHAPTERS, available_chapters
+
+    present = {c.notebook for c in available_chapters()}
+    for c in CHAPTERS:
+        mark = "x" if c.notebook in present else " "
+        print(f"[{mark}] {c.notebook:34s} {c.sections:14s} {c.title}")
+    return 0
+
+
+def _scene(args) -> int:
+    from adherent_lite.robots import icub
+    from adherent_lite.viz import robot_scene
+
+    path = robot_scene(icub()).save(args.output)
+    print(f"wrote {path}")
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="adherent-lite", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("info", help="summary of the iCub v2.7 model").set_defaults(func=_info)
+    sub.add_parser("chapters", help="the chapter map (x = notebook present)").set_defaults(func=_chapters)
+    scene = sub.add_parser("scene", help="write a static meshcat HTML scene of iCub")
+    scene.add_argument("output", help="output .html path")
+    scene.set_defaults(func=_scene)
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
