@@ -110,7 +110,8 @@ class StaticScene:
         from IPython.display import HTML
 
         srcdoc = html_lib.escape(self.to_html(), quote=True)
-        return HTML(f'<iframe srcdoc="{srcdoc}" style="width:100%;height:{int(height)}px;border:none"></iframe>')
+        # Wrapped in a <div>: IPython warns about bare iframes, which it would rather see as IFrame(url).
+        return HTML(f'<div><iframe srcdoc="{srcdoc}" style="width:100%;height:{int(height)}px;border:none"></iframe></div>')
 
     @property
     def n_commands(self) -> int:
