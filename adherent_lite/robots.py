@@ -186,12 +186,9 @@ class ICub:
 
     def q_pin(self, H_base, s) -> np.ndarray:
         """pinocchio configuration ``[p, quaternion (x, y, z, w), s]`` (39,) from ᴵH_B and s."""
-        import pinocchio as pin
+        from adherent_lite.multibody import pinocchio_configuration
 
-        H_base = rigid.as_transform(H_base, "H_base")
-        s = self.check_joints(s)
-        quat = pin.Quaternion(H_base[:3, :3]).coeffs()  # x, y, z, w
-        return np.concatenate([H_base[:3, 3], quat, s])
+        return pinocchio_configuration(H_base, self.check_joints(s))
 
     def v_pin(self, nu_mixed, H_base) -> np.ndarray:
         """pinocchio velocity (38,) from the mixed system velocity of Eq. (1.2.16).

@@ -2,31 +2,25 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
-_END_FRAMES = ("l_sole", "r_sole", "l_hand", "r_hand", "head")
+END_FRAMES = ("l_sole", "r_sole", "l_hand", "r_hand", "head")
 
 
-def skeleton_segments(robot, H_base, s) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Segments (start, end) joining each joint origin to its parent's, plus the end frames.
+@functools.lru_cache(maxsize=8)
+def _tree(robot):
+    from adherent_lite.multibody import KinematicTree
 
-    Uses pinocchio forward kinematics (the fast path); world coordinates.
-    """
-    import pinocchio as pin
-
-    model, data = robot.model, robot.new_data()
-    pin.framesForwardKinematics(model, data, robot.q_pin(H_base, s))
-    segments = []
-    for j in range(2, model.njoints):
-        segments.append((data.oMi[model.parents[j]].translation.copy(), data.oMi[j].translation.copy()))
-    for name in _END_FRAMES:
-        frame = model.frames[robot.frame_id(name)]
-        segments.append((data.oMi[frame.parentJoint].translation.copy(), data.oMf[robot.frame_id(name)].translation.copy()))
-    return segments
+    return KinematicTree.from_robot(robot)
 
 
 def plot_robot_skeleton(ax, robot, H_base, s, color="tab:blue", feet: bool = True, label: str | None = None):
     """Draw a stick figure of ``robot`` on a 3D matplotlib axis, with the sole rectangles.
+
+    Segments join each link origin to its parent's, plus the end frames (soles, hands, head), as
+    given by :meth:`adherent_lite.multibody.KinematicTree.skeleton_segments`.
 
     >>> import matplotlib
     >>> matplotlib.use("Agg")
@@ -38,19 +32,15 @@ def plot_robot_skeleton(ax, robot, H_base, s, color="tab:blue", feet: bool = Tru
     >>> plot_robot_skeleton(ax, robot, H, robot.neutral_joints()) is ax
     True
     """
-    import pinocchio as pin
-
-    for k, (a, b) in enumerate(skeleton_segments(robot, H_base, s)):
+    tree = _tree(robot)
+    for k, (a, b) in enumerate(tree.skeleton_segments(H_base, s, frames=END_FRAMES)):
         ax.plot(*np.stack([a, b]).T, color=color, lw=2, marker="o", ms=2, label=label if k == 0 else None)
     if feet:
-        data = robot.new_data()
-        pin.framesForwardKinematics(robot.model, data, robot.q_pin(H_base, s))
         for foot in ("left", "right"):
             rect = robot.sole_rectangle(foot)
-            H = data.oMf[robot.frame_id(rect.frame)].homogeneous
+            H = tree.forward_kinematics(H_base, s, rect.frame)
             corners = rect.corners() @ H[:3, :3].T + H[:3, 3]
-            loop = np.vstack([corners, corners[:1]])
-            ax.plot(*loop.T, color="k", lw=1)
+            ax.plot(*np.vstack([corners, corners[:1]]).T, color="k", lw=1)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
