@@ -12,7 +12,7 @@ only by the submodules that need them.
 True
 """
 
-from adherent_lite.budget import budget, data_path, full_mode
+from adherent_lite.budget import budget, cache_dir, data_path, full_mode
 
-__all__ = ["budget", "data_path", "full_mode", "__version__"]
+__all__ = ["budget", "cache_dir", "data_path", "full_mode", "__version__"]
 __version__ = "0.1.0"

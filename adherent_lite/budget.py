@@ -18,6 +18,7 @@ T = TypeVar("T")
 
 FULL_ENV_VAR = "ADHERENT_LITE_FULL"
 DATA_ENV_VAR = "ADHERENT_LITE_DATA"
+CACHE_ENV_VAR = "ADHERENT_LITE_CACHE"
 _TRUE = {"1", "true", "yes", "on"}
 _FALSE = {"", "0", "false", "no", "off"}
 
@@ -78,3 +79,18 @@ def data_path(*parts: str, must_exist: bool = True) -> Path:
             f"data file {path} not found; see data/README.md for the command that creates it"
         )
     return path
+
+
+def cache_dir(*parts: str) -> Path:
+    """Directory for regenerable artefacts that are not shipped (sanitized URDFs, datasets, runs).
+
+    ``$ADHERENT_LITE_CACHE`` if set, else ``$XDG_CACHE_HOME/adherent_lite`` or
+    ``~/.cache/adherent_lite``; ``parts`` are appended. The directory is not created here.
+    """
+    override = os.environ.get(CACHE_ENV_VAR)
+    if override:
+        root = Path(override)
+    else:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        root = Path(base) / "adherent_lite"
+    return root.joinpath(*parts)

@@ -40,7 +40,20 @@ def _scene(args) -> int:
     return 0
 
 
+# Subcommands whose own argparse lives next to the code they drive: (module, function, help).
+DELEGATED = {
+    "synth-mocap": ("adherent_lite.mocap.synth", "synth_mocap_main", "write the synthetic human-walking dataset (BVH)"),
+    "retarget": ("adherent_lite.retarget", "retarget_main", "retarget a BVH / ADHERENT log onto iCub (IN OUT.npz)"),
+}
+
+
 def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in DELEGATED:
+        import importlib
+
+        module, function, _ = DELEGATED[argv[0]]
+        return int(getattr(importlib.import_module(module), function)(argv[1:]) or 0)
     parser = argparse.ArgumentParser(prog="adherent-lite", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("info", help="summary of the iCub v2.7 model").set_defaults(func=_info)
@@ -48,6 +61,8 @@ def main(argv=None) -> int:
     scene = sub.add_parser("scene", help="write a static meshcat HTML scene of iCub")
     scene.add_argument("output", help="output .html path")
     scene.set_defaults(func=_scene)
+    for name, (_, _, help_text) in DELEGATED.items():
+        sub.add_parser(name, help=f"{help_text} (see adherent-lite {name} --help)", add_help=False)
     args = parser.parse_args(argv)
     return args.func(args)
 

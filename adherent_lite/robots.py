@@ -29,11 +29,11 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from adherent_lite import rigid
+from adherent_lite.budget import cache_dir
 
 MODEL_NAME = "iCubGazeboV2_7"
 FOOT_FRAMES = {"left": "l_foot", "right": "r_foot"}
 SOLE_FRAMES = {"left": "l_sole", "right": "r_sole"}
-CACHE_ENV_VAR = "ADHERENT_LITE_CACHE"
 
 _ARM_CONTROLLED = ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow")
 
@@ -246,7 +246,7 @@ class ICub:
         """
         source = Path(self.urdf_path).read_bytes()
         digest = hashlib.sha256(source + self.package_dir.encode()).hexdigest()[:12]
-        out = _cache_dir() / f"{MODEL_NAME}_pybullet_{digest}.urdf"
+        out = cache_dir(f"{MODEL_NAME}_pybullet_{digest}.urdf")
         if not out.exists():
             text = sanitize_urdf_for_pybullet(source.decode(), self.package_dir)
             out.parent.mkdir(parents=True, exist_ok=True)
@@ -282,14 +282,6 @@ def sanitize_urdf_for_pybullet(urdf_text: str, package_dir: str) -> str:
         for element in root.findall(tag):
             root.remove(element)
     return ET.tostring(root, encoding="unicode")
-
-
-def _cache_dir() -> Path:
-    override = os.environ.get(CACHE_ENV_VAR)
-    if override:
-        return Path(override)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "adherent_lite"
 
 
 @functools.lru_cache(maxsize=None)

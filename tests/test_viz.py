@@ -121,3 +121,6 @@ def test_cli(capsys, tmp_path):
     assert "33.062 kg" in capsys.readouterr().out
     assert cli.main(["scene", str(tmp_path / "icub.html")]) == 0
     assert (tmp_path / "icub.html").stat().st_size > 1_000_000
+    with pytest.raises(SystemExit):
+        cli.main(["retarget", "--help"])
+    assert "adherent-lite retarget" in capsys.readouterr().out

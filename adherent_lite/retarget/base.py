@@ -1,0 +1,154 @@
+"""Base motion of the retargeted robot: the kinematically feasible base of thesis §5.3.1 (Eq. 5.3.1)
+and, for comparison, the plain WBGR base that copies the human pelvis.
+
+WBGR gives joint angles and the base *orientation*; copying the human pelvis *position* as well
+makes the robot glide: the human legs are longer than iCub's, so the base advances faster than the
+robot's own steps allow and the stance feet slide (the swaying effect of §5.3). The feasible base
+instead assumes one contact at all times, on a sole modelled as a rectangle (``robot.sole_rectangle``,
+derived from the model's collision boxes): at every frame
+
+1. the contact point is the lowest of the 8 sole-rectangle vertices (in the configuration with the
+   new joints and base orientation and the previous base position);
+2. while it stays the same vertex it is held fixed, ᴵp_c = const;
+3. the base position follows by forward kinematics, Eq. (5.3.1): ᴵp_B = ᴵp_c + ᴵR_C[F] ᶜ⁽ᶠ⁾p_B,
+   where C[F] has its origin at the contact and the orientation of the support foot F, and
+   ᶜ⁽ᶠ⁾p_B = ᴵR_Fᵀ (ᴵp_B − ᴵp_c) is the base position seen from the contact. Their product is just
+   ᴵp_c + (ᴵp_B − ᴵp_c) computed in the current configuration.
+
+When another vertex becomes the lowest (by more than ``switch_tolerance``) it becomes the contact,
+placed on the ground (z = 0) below where it is after the base has moved with the old contact: the
+base does not jump horizontally, only by the (tiny) height difference. (The ADHERENT code locates the
+new vertex with the *previous* frame's base position, which makes the base stand still for one frame
+at every switch; here the old contact carries the base through the switching frame.)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from adherent_lite import rigid
+
+FEET = ("left", "right")
+
+
+@dataclass(frozen=True)
+class BaseMotion:
+    """Base positions (N, 3) with the contact bookkeeping of §5.3.1.
+
+    ``support_vertex`` (N,) in 0..7 (0–3 the left sole's corners as ``sole_rectangle("left").corners()``,
+    4–7 the right's), ``support_foot`` (N,) "left"/"right", ``contact_points`` (N, 3) the contact's
+    world position held by the method (the feasible base) or measured (the WBGR base).
+    """
+
+    positions: np.ndarray
+    support_vertex: np.ndarray
+    support_foot: np.ndarray
+    contact_points: np.ndarray
+
+
+def sole_vertices(robot) -> np.ndarray:
+    """(2, 4, 3) corners of the left and right sole rectangles, each in its ``*_sole`` frame."""
+    return np.array([robot.sole_rectangle(foot).corners() for foot in FEET])
+
+
+class SoleKinematics:
+    """World positions of the 8 sole vertices relative to the base origin (pinocchio forward kinematics).
+
+    One ``pin.forwardKinematics`` and two frame placements per configuration, with no input
+    validation: retargeting calls it once per frame, where the validated
+    :meth:`adherent_lite.multibody.PinocchioKinematics.forward_kinematics` (which the tests use as
+    the oracle) would cost ~20× more.
+    """
+
+    def __init__(self, robot):
+        import pinocchio as pin
+
+        self._pin, self.model, self.data = pin, robot.model, robot.new_data()
+        self.frame_ids = [robot.frame_id(robot.sole_rectangle(foot).frame) for foot in FEET]
+        self.corners = sole_vertices(robot)
+        self._q = np.zeros(self.model.nq)
+
+    def relative_vertices(self, R_base, s) -> np.ndarray:
+        """(8, 3) vertex positions minus the base position, world axes, for base orientation R_base."""
+        self._q[3:7] = self._pin.Quaternion(np.asarray(R_base)).coeffs()
+        self._q[7:] = s
+        self._pin.forwardKinematics(self.model, self.data, self._q)
+        out = []
+        for fid, corners in zip(self.frame_ids, self.corners):
+            M = self._pin.updateFramePlacement(self.model, self.data, fid)
+            out.append(corners @ M.rotation.T + M.translation)
+        return np.concatenate(out)
+
+
+def _check_inputs(robot, base_rotations, joint_positions) -> tuple[np.ndarray, np.ndarray]:
+    R = np.asarray(base_rotations, dtype=float)
+    s = np.asarray(joint_positions, dtype=float)
+    if R.ndim != 3 or R.shape[1:] != (3, 3):
+        raise ValueError(f"base_rotations must have shape (N, 3, 3); got {R.shape}")
+    if s.shape != (R.shape[0], robot.n_joints):
+        raise ValueError(f"joint_positions must have shape ({R.shape[0]}, {robot.n_joints}); got {s.shape}")
+    if not (np.all(np.isfinite(R)) and np.all(np.isfinite(s))):
+        raise ValueError("base_rotations and joint_positions must be finite")
+    for k in (0, R.shape[0] - 1):
+        rigid.as_rotation(R[k], f"base_rotations[{k}]", tol=1e-5)
+    return R, s
+
+
+def feasible_base(robot, base_rotations, joint_positions, initial_xy=(0.0, 0.0),
+                  switch_tolerance: float = 1e-4) -> BaseMotion:
+    """The kinematically feasible base positions of thesis Eq. (5.3.1) (see the module docstring).
+
+    ``initial_xy`` places the base horizontally at the first frame, whose lowest vertex is put on
+    the ground. A new lowest vertex takes over only when it is lower than the current contact by more
+    than ``switch_tolerance`` metres (this avoids chattering among the coplanar corners of a flat sole).
+    """
+    R, s = _check_inputs(robot, base_rotations, joint_positions)
+    initial_xy = rigid._as_array(initial_xy, (2,), "initial_xy")
+    if not (switch_tolerance >= 0 and np.isfinite(switch_tolerance)):
+        raise ValueError(f"switch_tolerance must be finite and >= 0; got {switch_tolerance}")
+    kin = SoleKinematics(robot)
+    N = R.shape[0]
+    positions = np.zeros((N, 3))
+    support = np.zeros(N, dtype=int)
+    contacts = np.zeros((N, 3))
+    rel = kin.relative_vertices(R[0], s[0])
+    v = int(np.argmin(rel[:, 2]))
+    base = np.array([initial_xy[0], initial_xy[1], -rel[v, 2]])
+    contact = base + rel[v]
+    for k in range(N):
+        if k > 0:
+            rel = kin.relative_vertices(R[k], s[k])
+            base = contact - rel[v]  # Eq. (5.3.1) with the contact held fixed
+            lowest = int(np.argmin(rel[:, 2]))
+            if lowest != v and rel[lowest, 2] < rel[v, 2] - switch_tolerance:
+                # the new contact is where that vertex is now, put on the ground
+                contact = base + rel[lowest]
+                contact[2] = 0.0
+                v = lowest
+                base = contact - rel[v]
+        positions[k], support[k], contacts[k] = base, v, contact
+    return BaseMotion(positions, support, np.where(support < 4, "left", "right"), contacts)
+
+
+def wbgr_base(robot, pelvis_positions, base_rotations, joint_positions, initial_xy=None) -> BaseMotion:
+    """The plain WBGR base: the robot base follows the human pelvis position (thesis §5.3).
+
+    The human pelvis is offset by one constant vector so that at the first frame the base sits at
+    ``initial_xy`` (default: the pelvis' own) with the lowest sole vertex on the ground, as the
+    feasible base starts; after that it moves exactly like the human's. The support vertex is the
+    lowest one at each frame (no hysteresis), and ``contact_points`` is where it actually is.
+    """
+    R, s = _check_inputs(robot, base_rotations, joint_positions)
+    P = np.asarray(pelvis_positions, dtype=float)
+    if P.shape != (R.shape[0], 3) or not np.all(np.isfinite(P)):
+        raise ValueError(f"pelvis_positions must be finite with shape ({R.shape[0]}, 3); got {P.shape}")
+    kin = SoleKinematics(robot)
+    rel = np.array([kin.relative_vertices(R[k], s[k]) for k in range(R.shape[0])])
+    xy0 = P[0, :2] if initial_xy is None else rigid._as_array(initial_xy, (2,), "initial_xy")
+    start = np.array([xy0[0], xy0[1], -rel[0, :, 2].min()])
+    positions = P + (start - P[0])
+    support = np.argmin(rel[:, :, 2], axis=1)
+    contacts = positions + rel[np.arange(R.shape[0]), support]
+    return BaseMotion(positions, support, np.where(support < 4, "left", "right"), contacts)
