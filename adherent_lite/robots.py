@@ -30,11 +30,13 @@ import numpy as np
 
 from adherent_lite import rigid
 from adherent_lite.budget import cache_dir
+from adherent_lite.urdf import pybullet_ready_urdf
 
 MODEL_NAME = "iCubGazeboV2_7"
 FOOT_FRAMES = {"left": "l_foot", "right": "r_foot"}
 SOLE_FRAMES = {"left": "l_sole", "right": "r_sole"}
 
+_PYBULLET_URDF_VERSION = b"lumped-v1"
 _ARM_CONTROLLED = ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow")
 
 
@@ -236,52 +238,28 @@ class ICub:
 
     # --- files -------------------------------------------------------------------------------
     def pybullet_urdf(self) -> str:
-        """Path of a sanitized URDF for PyBullet (DESIGN §4), written once to a cache directory.
+        """Path of a PyBullet-ready URDF (DESIGN §4), written once to the cache directory.
 
-        PyBullet gives every link without ``<inertial>`` a mass of 1 kg; iCubGazeboV2_7 has 175
-        such frame links, so a naive load weighs ~208 kg. The copy gives those links an explicit zero
-        inertia (so ``URDF_MERGE_FIXED_LINKS`` merges them without adding mass), resolves
-        ``package://`` mesh paths to absolute ones and drops Gazebo-only tags. Its total mass in
-        PyBullet equals :attr:`mass` (checked in tests/test_robots.py).
+        See :mod:`adherent_lite.urdf`: frame links get explicit zero inertias (PyBullet would give
+        them 1 kg each) and fixed joints are lumped with the parallel-axis theorem (PyBullet's own
+        ``URDF_MERGE_FIXED_LINKS`` misplaces merged centres of mass). Load it with
+        ``p.URDF_USE_INERTIA_FROM_FILE`` and no merge flag: PyBullet then has the 32 revolute joints
+        (in URDF order: map them by name) and every link's mass, CoM and inertia equal pinocchio's
+        (checked in tests/test_robots.py).
         """
         source = Path(self.urdf_path).read_bytes()
-        digest = hashlib.sha256(source + self.package_dir.encode()).hexdigest()[:12]
+        # The digest covers the source URDF, the mesh folder and the processing version, so a cached
+        # file from an older processing is never reused.
+        digest = hashlib.sha256(source + self.package_dir.encode() + _PYBULLET_URDF_VERSION).hexdigest()[:12]
         out = cache_dir(f"{MODEL_NAME}_pybullet_{digest}.urdf")
         if not out.exists():
-            text = sanitize_urdf_for_pybullet(source.decode(), self.package_dir)
+            text = pybullet_ready_urdf(source.decode(), self.package_dir)
             out.parent.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".urdf.tmp")
             with os.fdopen(fd, "w") as fh:
                 fh.write(text)
             os.replace(tmp, out)  # atomic: concurrent writers never see a half-written file
         return str(out)
-
-
-def sanitize_urdf_for_pybullet(urdf_text: str, package_dir: str) -> str:
-    """Return a PyBullet-friendly copy of a URDF (see :meth:`ICub.pybullet_urdf`).
-
-    Raises ValueError for text that is not a URDF ``<robot>`` document.
-    """
-    try:
-        root = ET.fromstring(urdf_text)
-    except ET.ParseError as err:
-        raise ValueError(f"malformed URDF: {err}") from err
-    if root.tag != "robot":
-        raise ValueError(f"URDF root element must be <robot>; got <{root.tag}>")
-    for link in root.findall("link"):
-        if link.find("inertial") is None:
-            inertial = ET.SubElement(link, "inertial")
-            ET.SubElement(inertial, "origin", xyz="0 0 0", rpy="0 0 0")
-            ET.SubElement(inertial, "mass", value="0")
-            ET.SubElement(inertial, "inertia", ixx="0", ixy="0", ixz="0", iyy="0", iyz="0", izz="0")
-    for mesh in root.iter("mesh"):
-        filename = mesh.get("filename", "")
-        if filename.startswith("package://"):
-            mesh.set("filename", os.path.join(package_dir, filename[len("package://"):]))
-    for tag in ("gazebo", "transmission"):
-        for element in root.findall(tag):
-            root.remove(element)
-    return ET.tostring(root, encoding="unicode")
 
 
 @functools.lru_cache(maxsize=None)

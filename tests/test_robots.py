@@ -6,7 +6,8 @@ import pybullet as p
 import pytest
 
 from adherent_lite import rigid
-from adherent_lite.robots import icub, sanitize_urdf_for_pybullet
+from adherent_lite.robots import icub
+from adherent_lite.urdf import sanitize_urdf_for_pybullet
 
 ADHERENT_ORDER_HEADS = ["l_hip_pitch", "r_hip_pitch", "torso_pitch", "l_shoulder_pitch", "neck_pitch", "r_shoulder_pitch"]
 
@@ -79,8 +80,8 @@ def test_sole_rectangles_match_pybullet_collision_box(robot):
     pin.framesForwardKinematics(robot.model, data, q)
     client = p.connect(p.DIRECT)
     try:
-        body = p.loadURDF(robot.pybullet_urdf(), flags=p.URDF_MERGE_FIXED_LINKS, physicsClientId=client)
-        # After merging fixed links, each foot box lives on the child link of the ankle-roll joint.
+        body = p.loadURDF(robot.pybullet_urdf(), flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
+        # After lumping fixed links, each foot box lives on the child link of the ankle-roll joint.
         links = {p.getJointInfo(body, j, physicsClientId=client)[1].decode(): j
                  for j in range(p.getNumJoints(body, physicsClientId=client))}
         for foot, link_name in (("left", "l_ankle_roll"), ("right", "r_ankle_roll")):
@@ -93,9 +94,12 @@ def test_sole_rectangles_match_pybullet_collision_box(robot):
             assert rect.width == pytest.approx(dims[1], abs=1e-9)
             # Box centre in world (via PyBullet link state) vs rectangle centre in world (via pinocchio).
             state = p.getLinkState(body, links[link_name], computeForwardKinematics=True, physicsClientId=client)
-            # Collision frames are given relative to the link's inertial (CoM) frame.
+            # Collision frames are given relative to the link's inertial (CoM) frame, and PyBullet's
+            # base pose is that of the base's inertial frame: go back to the URDF base frame.
             pos, orn = p.multiplyTransforms(state[0], state[1], shapes[0][5], shapes[0][6])
-            base_pos, base_orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
+            com_pos, com_orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
+            local_pos, local_orn = p.getDynamicsInfo(body, -1, physicsClientId=client)[3:5]
+            base_pos, base_orn = p.multiplyTransforms(com_pos, com_orn, *p.invertTransform(local_pos, local_orn))
             inv_pos, inv_orn = p.invertTransform(base_pos, base_orn)
             centre_in_base = np.array(p.multiplyTransforms(inv_pos, inv_orn, pos, orn)[0])
             H_sole = data.oMf[robot.frame_id(rect.frame)].homogeneous
@@ -110,10 +114,42 @@ def test_sole_rectangles_match_pybullet_collision_box(robot):
     assert left.y_min == pytest.approx(-right.y_max) and left.y_max == pytest.approx(-right.y_min)
 
 
-@pytest.mark.parametrize("flags", [0, p.URDF_MERGE_FIXED_LINKS])
-def test_pybullet_mass_equals_pinocchio_mass(robot, flags):
-    mass, _ = _pybullet_mass(robot.pybullet_urdf(), flags)
+def test_pybullet_mass_equals_pinocchio_mass(robot):
+    mass, n = _pybullet_mass(robot.pybullet_urdf(), p.URDF_USE_INERTIA_FROM_FILE)
     assert mass == pytest.approx(robot.mass, abs=1e-6)
+    assert n == 32  # fixed joints are lumped: only the revolute joints remain
+
+
+def _pybullet_com(urdf, flags, robot):
+    """Whole-body CoM in the base link frame, from PyBullet's link CoMs at the zero posture."""
+    client = p.connect(p.DIRECT)
+    try:
+        body = p.loadURDF(urdf, flags=flags, physicsClientId=client)
+        n = p.getNumJoints(body, physicsClientId=client)
+        masses = np.array([p.getDynamicsInfo(body, j, physicsClientId=client)[0] for j in range(-1, n)])
+        coms = [p.getBasePositionAndOrientation(body, physicsClientId=client)[0]]
+        coms += [p.getLinkState(body, j, physicsClientId=client)[0] for j in range(n)]
+        # loadURDF puts the URDF base frame at the world origin, so world = base coordinates.
+        return masses @ np.array(coms) / masses.sum()
+    finally:
+        p.disconnect(client)
+
+
+def test_pybullet_com_equals_pinocchio_com(robot):
+    """PyBullet's URDF_MERGE_FIXED_LINKS misplaces merged CoMs (bullet3 PR #4683); our lumping does not."""
+    data = robot.new_data()
+    com_pin = pin.centerOfMass(robot.model, data, pin.neutral(robot.model))
+    com_ours = _pybullet_com(robot.pybullet_urdf(), p.URDF_USE_INERTIA_FROM_FILE, robot)
+    np.testing.assert_allclose(com_ours, com_pin, atol=1e-7)
+    import tempfile
+    from pathlib import Path
+
+    sanitized = sanitize_urdf_for_pybullet(Path(robot.urdf_path).read_text(), robot.package_dir)
+    with tempfile.NamedTemporaryFile("w", suffix=".urdf", delete=False) as fh:
+        fh.write(sanitized)
+    com_merged = _pybullet_com(fh.name, p.URDF_MERGE_FIXED_LINKS | p.URDF_USE_INERTIA_FROM_FILE, robot)
+    Path(fh.name).unlink()
+    assert np.linalg.norm(com_merged - com_pin) > 0.01
 
 
 def test_naive_pybullet_load_is_too_heavy(robot):
@@ -129,23 +165,16 @@ def test_naive_pybullet_load_is_too_heavy(robot):
     assert mass > robot.mass + 100
 
 
-def test_merged_pybullet_model_has_the_32_joints(robot):
+def test_pybullet_model_has_the_32_joints(robot):
     """Same joints, but PyBullet keeps the URDF order (neck after the right arm): map by name."""
     client = p.connect(p.DIRECT)
     try:
-        body = p.loadURDF(robot.pybullet_urdf(), flags=p.URDF_MERGE_FIXED_LINKS, physicsClientId=client)
+        body = p.loadURDF(robot.pybullet_urdf(), flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
         names = [p.getJointInfo(body, j, physicsClientId=client)[1].decode()
                  for j in range(p.getNumJoints(body, physicsClientId=client))]
     finally:
         p.disconnect(client)
     assert sorted(names) == sorted(robot.joint_names) and len(names) == 32
-
-
-def test_sanitizer_rejects_malformed_urdf():
-    with pytest.raises(ValueError, match="malformed URDF"):
-        sanitize_urdf_for_pybullet("<robot><link></robot>", "/tmp")
-    with pytest.raises(ValueError, match="root element must be <robot>"):
-        sanitize_urdf_for_pybullet("<sdf/>", "/tmp")
 
 
 def test_q_pin_and_v_pin_follow_our_conventions(robot):
