@@ -40,6 +40,16 @@ def _scene(args) -> int:
     return 0
 
 
+def _train_push(args) -> int:
+    from adherent_lite.envs.training import train_push_recovery
+
+    ppo = train_push_recovery(args.out, total_timesteps=args.steps, n_envs=args.envs, seed=args.seed,
+                              resume=args.resume)
+    print(f"trained {ppo.num_timesteps:,} agent steps; policy and logs in {args.out}")
+    ppo.close()
+    return 0
+
+
 # Subcommands whose own argparse lives next to the code they drive: (module, function, help).
 DELEGATED = {
     "synth-mocap": ("adherent_lite.mocap.synth", "synth_mocap_main", "write the synthetic human-walking dataset (BVH)"),
@@ -61,6 +71,13 @@ def main(argv=None) -> int:
     scene = sub.add_parser("scene", help="write a static meshcat HTML scene of iCub")
     scene.add_argument("output", help="output .html path")
     scene.set_defaults(func=_scene)
+    train = sub.add_parser("train-push", help="train the push-recovery policy with PPO (thesis §4.2.2)")
+    train.add_argument("--out", required=True, help="output folder: progress.csv, checkpoint.pt, the exported policy")
+    train.add_argument("--steps", type=int, default=20_000_000, help="total agent steps (thesis: 20 million)")
+    train.add_argument("--envs", type=int, default=None, help="parallel environments (default: CPU count)")
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
+    train.set_defaults(func=_train_push)
     for name, (_, _, help_text) in DELEGATED.items():
         sub.add_parser(name, help=f"{help_text} (see adherent-lite {name} --help)", add_help=False)
     args = parser.parse_args(argv)

@@ -1,0 +1,57 @@
+"""Push-recovery learning on iCub v2.7 (thesis §4): environment, reward kernels, evaluation protocols.
+
+Importing this package registers ``adherent_lite/PushRecovery-v0`` with gymnasium (PyBullet and
+pinocchio are imported only when an environment is built)::
+
+    import gymnasium, adherent_lite.envs
+    env = gymnasium.make("adherent_lite/PushRecovery-v0")   # observation (62,), action (23,)
+
+* :mod:`adherent_lite.envs.push_recovery` — :class:`PushRecoveryEnv` (§4.1, Fig. 4.1) and pushes.
+* :mod:`adherent_lite.envs.observation` — the 62-D observation of Table 4.1.
+* :mod:`adherent_lite.envs.rewards` — RBF kernels (Eqs. 4.1.5-4.1.8) and the 12 terms of Table 4.2.
+* :mod:`adherent_lite.envs.evaluation` — the protocols of §4.3.3 (Figs. 4.4-4.6).
+* :mod:`adherent_lite.envs.policies` — the policy interface and the shipped-policy loader.
+* :mod:`adherent_lite.envs.recording` — episodes as meshcat static-HTML animations.
+* :mod:`adherent_lite.envs.training` — PPO training with the Table 4.3 preset (logs, checkpoints, resume).
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import gymnasium
+
+ENV_ID = "adherent_lite/PushRecovery-v0"
+
+if ENV_ID not in gymnasium.registry:
+    gymnasium.register(id=ENV_ID, entry_point="adherent_lite.envs.push_recovery:PushRecoveryEnv",
+                       disable_env_checker=False)
+
+_EXPORTS = {
+    "PushRecoveryEnv": "push_recovery", "PushRecoveryConfig": "push_recovery", "Push": "push_recovery",
+    "sample_push_schedule": "push_recovery", "uniform_sphere": "push_recovery",
+    "postural_configuration": "push_recovery",
+    "rbf_kernel": "rewards", "rbf_bandwidth": "rewards", "push_recovery_reward": "rewards",
+    "TABLE_4_2": "rewards",
+    "evaluate_planar_pushes": "evaluation", "evaluate_random_pushes": "evaluation",
+    "evaluate_thrown_sphere": "evaluation", "run_episode": "evaluation",
+    "PlanarPushResult": "evaluation", "RandomPushResult": "evaluation", "ThrownSphereResult": "evaluation",
+    "consecutive_withstood": "evaluation",
+    "load_pretrained_push_policy": "policies", "ZeroPolicy": "policies", "PushPolicy": "policies",
+    "save_push_policy": "policies", "export_ppo": "policies", "load_push_policy": "policies",
+    "record_episode": "recording", "EpisodeRecording": "recording",
+    "train_push_recovery": "training",
+}
+
+__all__ = ["ENV_ID", *_EXPORTS]
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        module = importlib.import_module(f"adherent_lite.envs.{_EXPORTS[name]}")
+        return getattr(module, name)
+    raise AttributeError(f"module 'adherent_lite.envs' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(__all__)

@@ -1,0 +1,325 @@
+"""Push-recovery evaluation protocols of thesis §4.3.3, returning data (plots in the notebook).
+
+* :func:`evaluate_planar_pushes` — deterministic horizontal pushes on the base (Fig. 4.5): for each
+  magnitude and each of ``directions`` evenly spaced directions (0 rad = forward, +x, the way the
+  robot faces; pi/2 = towards its left), a ``duration`` push at ``push_time`` = 3 s; a trial
+  succeeds if no link but the feet has touched the ground at ``check_time`` = 7 s. Initial joints get
+  N(0, 2 deg) noise around the postural, no domain randomization, friction ``friction``.
+* :func:`evaluate_random_pushes` — sequences of random spherical pushes on the base, chest or elbow
+  (Fig. 4.6): onsets ``mean_interval`` = 3 s apart on average, episodes of 60 s without domain
+  randomization; the metric is the number of consecutive pushes withstood.
+* :func:`evaluate_thrown_sphere` — a 4 kg sphere thrown horizontally at 1.5 m/s at the robot
+  (Fig. 4.4), from ``directions`` horizontal directions.
+
+All sizes are parameters (the thesis grids take hours on one core; the notebook runs small ones).
+``policy`` is any object with ``predict(obs, deterministic=True) -> action`` (e.g.
+:class:`~adherent_lite.envs.policies.ZeroPolicy`, a loaded policy, ``adherent_lite.rl.PPO``) or a plain
+callable ``obs -> action``. Trials are seeded through ``seed``: trial ``k`` uses the same initial
+state for every magnitude and direction (common random numbers), so cells differ only by the push.
+
+>>> from adherent_lite.envs.policies import ZeroPolicy
+>>> r = evaluate_planar_pushes(ZeroPolicy(), magnitudes=[0.0], directions=1, push_time=0.2, check_time=0.4)
+>>> r.success_rate.tolist()
+[[1.0]]
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from adherent_lite.envs.push_recovery import PUSH_LINKS, Push, PushRecoveryEnv, sample_push_schedule
+
+
+def _as_policy(policy):
+    if hasattr(policy, "predict") and callable(policy.predict):
+        return lambda obs: policy.predict(obs, deterministic=True)
+    if callable(policy):
+        return policy
+    raise TypeError("policy must have a predict(obs, deterministic=True) method or be a callable obs -> action; "
+                    f"got {type(policy).__name__}")
+
+
+def _values(x, name: str, positive: bool = False) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(x, dtype=float))
+    if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be a non-empty 1-D list of finite numbers; got {x!r}")
+    if np.any(arr < 0) or (positive and np.any(arr <= 0)):
+        raise ValueError(f"{name} must be {'> 0' if positive else '>= 0'}; got {arr.tolist()}")
+    return arr
+
+
+def _count(x, name: str) -> int:
+    if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < 1:
+        raise ValueError(f"{name} must be an integer >= 1; got {x!r}")
+    return int(x)
+
+
+def _trial_seeds(seed, trials: int) -> list[int]:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"seed must be an int; got {type(seed).__name__}")
+    return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(int(seed)).spawn(trials)]
+
+
+def _progress(total: int, desc: str, progress):
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, disable=None if progress is None else not progress, leave=False)
+
+
+def run_episode(env: PushRecoveryEnv, policy, seed=None, options=None, until: float | None = None,
+                callback=None) -> dict:
+    """Roll ``policy`` out in ``env`` from ``reset(seed, options)`` until it falls, truncates or ``until`` s.
+
+    ``callback(env, obs, info)`` runs after every agent step. Returns ``{"fell": bool, "fall_time":
+    float or None, "time": float, "return": float, "steps": int}``.
+    """
+    act = _as_policy(policy)
+    obs, info = env.reset(seed=seed, options=options)
+    total, steps, fell = 0.0, 0, False
+    while True:
+        obs, r, terminated, truncated, info = env.step(act(obs))
+        total += float(r)
+        steps += 1
+        if callback is not None:
+            callback(env, obs, info)
+        if terminated:
+            fell = True
+            break
+        if truncated or (until is not None and info["time"] >= until - 1e-9):
+            break
+    return {"fell": fell, "fall_time": info["time"] if fell else None, "time": info["time"],
+            "return": total, "steps": steps}
+
+
+@dataclass
+class PlanarPushResult:
+    """Fig. 4.5 data: ``success_rate[i, j]`` for ``magnitudes[i]`` (N) and ``angles[j]`` (rad)."""
+
+    magnitudes: np.ndarray
+    angles: np.ndarray
+    success: np.ndarray  # (M, D, trials) bool
+    fall_times: np.ndarray  # (M, D, trials), NaN where the robot stood
+    friction: float
+    duration: float
+    push_time: float
+    check_time: float
+
+    @property
+    def success_rate(self) -> np.ndarray:
+        return self.success.mean(axis=-1)
+
+
+def evaluate_planar_pushes(policy, magnitudes=tuple(range(50, 701, 25)), directions: int = 12, friction: float = 1.0,
+                           trials: int = 5, seed: int = 0, duration: float = 0.2, push_time: float = 3.0,
+                           check_time: float = 7.0, joint_noise_deg: float = 2.0, link: str = "root_link",
+                           progress: bool | None = None, env_kwargs: dict | None = None) -> PlanarPushResult:
+    """Deterministic planar pushes (thesis §4.3.3, Fig. 4.5); defaults are the thesis grid.
+
+    Success rate per (magnitude, direction) over ``trials`` initial states. ``env_kwargs`` are extra
+    :class:`PushRecoveryEnv` options (e.g. ``solver_iterations``).
+    """
+    mags = _values(magnitudes, "magnitudes")
+    directions, trials = _count(directions, "directions"), _count(trials, "trials")
+    if not (np.isfinite(push_time) and np.isfinite(check_time) and 0 <= push_time < check_time):
+        raise ValueError(f"need 0 <= push_time < check_time; got {push_time}, {check_time}")
+    angles = 2.0 * np.pi * np.arange(directions) / directions
+    env = PushRecoveryEnv(**{**dict(randomize=False, pushes=False, friction=float(friction), delay=0.0,
+                                    joint_position_std=float(np.deg2rad(joint_noise_deg)), joint_velocity_std=0.0,
+                                    episode_length=float(check_time)), **(env_kwargs or {})})
+    seeds = _trial_seeds(seed, trials)
+    success = np.zeros((len(mags), directions, trials), bool)
+    fall_times = np.full(success.shape, np.nan)
+    try:
+        with _progress(success.size, "planar pushes", progress) as bar:
+            for i, mag in enumerate(mags):
+                for j, th in enumerate(angles):
+                    push = Push(push_time, duration, (mag * np.cos(th), mag * np.sin(th), 0.0), link)
+                    for k, s in enumerate(seeds):
+                        out = run_episode(env, policy, seed=s, options={"pushes": [push] if mag > 0 else []})
+                        success[i, j, k] = not out["fell"]
+                        if out["fell"]:
+                            fall_times[i, j, k] = out["fall_time"]
+                        bar.update()
+    finally:
+        env.close()
+    return PlanarPushResult(mags, angles, success, fall_times, float(friction), float(duration), float(push_time),
+                            float(check_time))
+
+
+@dataclass
+class RandomPushResult:
+    """Fig. 4.6 data: consecutive pushes withstood, shape (len(magnitudes), len(durations), trials)."""
+
+    magnitudes: np.ndarray
+    durations: np.ndarray
+    link: str
+    consecutive: np.ndarray
+    pushes_applied: np.ndarray
+    survived: np.ndarray
+    episode_length: float
+    mean_interval: float
+
+    @property
+    def mean_consecutive(self) -> np.ndarray:
+        return self.consecutive.mean(axis=-1)
+
+
+def consecutive_withstood(pushes: list[Push], fall_time: float | None, episode_end: float) -> int:
+    """Pushes survived in a row: push k counts if the robot still stands when push k+1 starts
+    (for the last push, at the episode end). ``fall_time=None`` means the robot never fell.
+
+    >>> ps = [Push(1.0, 0.2, (200, 0, 0)), Push(4.0, 0.2, (0, 200, 0))]
+    >>> consecutive_withstood(ps, 4.5, 10.0), consecutive_withstood(ps, None, 10.0)
+    (1, 2)
+    """
+    onsets = [x.start for x in pushes] + [episode_end]
+    if fall_time is None:
+        return len(pushes)
+    return sum(1 for k in range(len(pushes)) if fall_time > onsets[k + 1])
+
+
+def evaluate_random_pushes(policy, magnitudes=(100, 150, 200, 250, 300), durations=(0.1, 0.2, 0.3, 0.4),
+                           link: str = "base", trials: int = 50, seed: int = 0, mean_interval: float = 3.0,
+                           episode_length: float = 60.0, settle_time: float = 2.0, joint_noise_deg: float = 2.0,
+                           progress: bool | None = None, env_kwargs: dict | None = None) -> RandomPushResult:
+    """Random spherical push sequences on ``link`` ("base", "chest", "elbow" or a link name) (Fig. 4.6).
+
+    Pushes start after ``settle_time`` and then follow :func:`sample_push_schedule` with
+    ``mean_interval``; no domain randomization.
+    """
+    mags = _values(magnitudes, "magnitudes")
+    durs = _values(durations, "durations", positive=True)
+    trials = _count(trials, "trials")
+    link_name = PUSH_LINKS.get(link, link)
+    if mean_interval < durs.max():
+        raise ValueError(f"mean_interval ({mean_interval}) must be >= the longest duration ({durs.max()})")
+    env = PushRecoveryEnv(**{**dict(randomize=False, pushes=False, delay=0.0, friction=1.0,
+                                    joint_position_std=float(np.deg2rad(joint_noise_deg)), joint_velocity_std=0.0,
+                                    episode_length=float(episode_length), push_link=link_name), **(env_kwargs or {})})
+    seeds = _trial_seeds(seed, trials)
+    shape = (len(mags), len(durs), trials)
+    consecutive, applied, survived = np.zeros(shape, int), np.zeros(shape, int), np.zeros(shape, bool)
+    try:
+        with _progress(int(np.prod(shape)), f"random pushes on {link_name}", progress) as bar:
+            for i, mag in enumerate(mags):
+                for j, dur in enumerate(durs):
+                    for k, s in enumerate(seeds):
+                        rng = np.random.default_rng([s, i, j])
+                        pushes = sample_push_schedule(rng, episode_length, mag, dur, mean_interval, link_name,
+                                                      first_start=settle_time)
+                        out = run_episode(env, policy, seed=s, options={"pushes": pushes})
+                        fall = out["fall_time"]
+                        consecutive[i, j, k] = consecutive_withstood(pushes, fall, episode_length)
+                        applied[i, j, k] = sum(x.start < out["time"] for x in pushes)
+                        survived[i, j, k] = not out["fell"]
+                        bar.update()
+    finally:
+        env.close()
+    return RandomPushResult(mags, durs, link_name, consecutive, applied, survived, float(episode_length),
+                            float(mean_interval))
+
+
+@dataclass
+class ThrownSphereResult:
+    """Fig. 4.4 scenario: ``success[j, k]`` for throw direction ``angles[j]`` and trial ``k``."""
+
+    angles: np.ndarray
+    success: np.ndarray
+    fall_times: np.ndarray
+    mass: float
+    speed: float
+    target_link: str
+    hit: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))  # did the sphere touch the robot
+
+    @property
+    def success_rate(self) -> np.ndarray:
+        return self.success.mean(axis=-1)
+
+
+def throw_sphere(env: PushRecoveryEnv, direction, mass: float = 4.0, speed: float = 1.5, radius: float = 0.1,
+                 target_link: str = "root_link", gap: float = 0.02) -> int:
+    """Create a sphere next to ``target_link`` moving horizontally along ``direction`` at ``speed``.
+
+    A horizontal ray towards the link origin finds the robot's surface; the sphere starts ``gap``
+    before it, so gravity bends its path by under a millimetre before the impact. Returns the
+    PyBullet body id (remove it with ``env._p.removeBody``).
+    """
+    p, cid = env._p, env._client
+    link = env._links.get(PUSH_LINKS.get(target_link, target_link))
+    if link is None:
+        raise ValueError(f"target_link {target_link!r} is not a link of the robot; one of {sorted(env._links)}")
+    d = np.array([direction[0], direction[1], 0.0], dtype=float)
+    if not np.all(np.isfinite(d)) or np.linalg.norm(d) < 1e-9:
+        raise ValueError(f"direction must be a finite, non-zero horizontal vector; got {direction!r}")
+    d /= np.linalg.norm(d)
+    target = np.asarray(env._link_origin(link))
+    start = target - 2.0 * d
+    hit = p.rayTest(start.tolist(), target.tolist(), physicsClientId=cid)[0]
+    surface = np.asarray(hit[3]) if hit[0] == env._body else target - 0.15 * d
+    center = surface - (radius + gap) * d
+    shape = p.createCollisionShape(p.GEOM_SPHERE, radius=radius, physicsClientId=cid)
+    visual = p.createVisualShape(p.GEOM_SPHERE, radius=radius, rgbaColor=[0.8, 0.2, 0.2, 1], physicsClientId=cid)
+    body = p.createMultiBody(mass, shape, visual, center.tolist(), physicsClientId=cid)
+    p.resetBaseVelocity(body, (speed * d).tolist(), [0, 0, 0], physicsClientId=cid)
+    return body
+
+
+def evaluate_thrown_sphere(policy, directions: int = 8, mass: float = 4.0, speed: float = 1.5, radius: float = 0.1,
+                           target_link: str = "root_link", trials: int = 1, seed: int = 0, throw_time: float = 3.0,
+                           check_time: float = 7.0, lifetime: float = 1.0, friction: float = 1.0,
+                           joint_noise_deg: float = 2.0, progress: bool | None = None,
+                           env_kwargs: dict | None = None) -> ThrownSphereResult:
+    """A ``mass`` kg sphere thrown horizontally at ``speed`` m/s towards ``target_link`` (Fig. 4.4).
+
+    The throw direction ``angles[j]`` is the direction the sphere travels (0 = pushing the robot
+    forward, i.e. hitting its back). The sphere is removed ``lifetime`` s after the throw so it does
+    not lie under the feet. Success: standing at ``check_time``.
+    """
+    directions, trials = _count(directions, "directions"), _count(trials, "trials")
+    if not 0 <= throw_time < check_time:
+        raise ValueError(f"need 0 <= throw_time < check_time; got {throw_time}, {check_time}")
+    angles = 2.0 * np.pi * np.arange(directions) / directions
+    env = PushRecoveryEnv(**{**dict(randomize=False, pushes=False, friction=float(friction), delay=0.0,
+                                    joint_position_std=float(np.deg2rad(joint_noise_deg)), joint_velocity_std=0.0,
+                                    episode_length=float(check_time)), **(env_kwargs or {})})
+    seeds = _trial_seeds(seed, trials)
+    success = np.zeros((directions, trials), bool)
+    fall_times = np.full(success.shape, np.nan)
+    hit = np.zeros(success.shape, bool)
+    try:
+        with _progress(success.size, "thrown sphere", progress) as bar:
+            for j, th in enumerate(angles):
+                for k, s in enumerate(seeds):
+                    state = {"ball": None, "hit": False}
+
+                    def callback(env, obs, info, th=th, state=state):
+                        t = info["time"]
+                        if state["ball"] is None and t >= throw_time - 1e-9:
+                            state["ball"] = throw_sphere(env, (np.cos(th), np.sin(th)), mass, speed, radius,
+                                                         target_link)
+                            state["t0"] = t
+                        elif state["ball"] is not None and state["ball"] >= 0:
+                            # Hit: touching the robot now, or slowed down along the throw (an impact; a miss
+                            # keeps >= 5/7 of its speed even once it lands and rolls).
+                            v = env._p.getBaseVelocity(state["ball"], physicsClientId=env._client)[0]
+                            if (env._p.getContactPoints(state["ball"], env._body, physicsClientId=env._client)
+                                    or v[0] * np.cos(th) + v[1] * np.sin(th) < 0.5 * speed):
+                                state["hit"] = True
+                            if t >= state["t0"] + lifetime:
+                                env._p.removeBody(state["ball"], physicsClientId=env._client)
+                                state["ball"] = -1
+
+                    out = run_episode(env, policy, seed=s, callback=callback)
+                    if state["ball"] is not None and state["ball"] >= 0:
+                        env._p.removeBody(state["ball"], physicsClientId=env._client)
+                    success[j, k] = not out["fell"]
+                    hit[j, k] = state["hit"]
+                    if out["fell"]:
+                        fall_times[j, k] = out["fall_time"]
+                    bar.update()
+    finally:
+        env.close()
+    return ThrownSphereResult(angles, success, fall_times, float(mass), float(speed),
+                              PUSH_LINKS.get(target_link, target_link), hit)

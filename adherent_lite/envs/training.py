@@ -1,0 +1,82 @@
+"""Train the push-recovery policy with this project's PPO (thesis §4.2.2, Table 4.3).
+
+:func:`train_push_recovery` runs ``adherent_lite.rl.PPO`` with the ``thesis_push_recovery`` preset
+(clip 0.3, gamma 0.95, lambda 1, lr 1e-4, batch 10 000, minibatch 512, 32 epochs, separate 512-128
+ReLU actor and critic, clipped surrogate plus adaptive KL penalty) on ``n_envs`` copies of
+:class:`~adherent_lite.envs.PushRecoveryEnv`, one process each (``gymnasium.vector.AsyncVectorEnv``;
+the thesis used 32 workers). It writes into ``out_dir``:
+
+* ``progress.csv`` — one row per PPO iteration (returns, episode lengths, losses, the per-term reward
+  sums ``reward_terms/<name>`` of Fig. 4.3), rewritten after every iteration;
+* ``checkpoint.pt`` — the full trainer state every ``checkpoint_every`` iterations; with
+  ``resume=True`` training continues from it up to ``total_timesteps``;
+* ``push_recovery_policy.pt`` (+ ``push_recovery_policy_obs.npz`` if observations are normalized) —
+  the actor in the format of :mod:`adherent_lite.envs.policies`, what
+  :func:`~adherent_lite.envs.load_pretrained_push_policy` reads (copy it to ``data/`` to ship it);
+* ``train_info.json`` — steps, wall time, seed, settings.
+
+The thesis trained 20 million agent steps per run (about two days on 32 workers).
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import time
+from pathlib import Path
+
+from adherent_lite.envs.policies import POLICY_FILE, export_ppo
+from adherent_lite.envs.push_recovery import PushRecoveryEnv
+
+CHECKPOINT_FILE = "checkpoint.pt"
+LOG_FILE = "progress.csv"
+INFO_FILE = "train_info.json"
+
+
+def make_env_fn(**env_kwargs):
+    """A picklable zero-argument constructor of :class:`PushRecoveryEnv` (for vector environments)."""
+    return functools.partial(PushRecoveryEnv, **env_kwargs)
+
+
+def train_push_recovery(out_dir, total_timesteps: int = 20_000_000, n_envs: int | None = None, seed: int = 0,
+                        resume: bool = False, env_kwargs: dict | None = None, checkpoint_every: int = 10,
+                        progress: bool | None = None, **ppo_overrides):
+    """Train (or, with ``resume=True``, continue training) a push-recovery policy; returns the PPO.
+
+    ``n_envs`` defaults to the number of CPU cores; ``ppo_overrides`` change preset hyperparameters
+    (e.g. ``batch_size`` for a short demonstration run). The caller closes the returned PPO.
+    """
+    from adherent_lite.rl import PPO
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    n_envs = int(n_envs or os.cpu_count() or 1)
+    if n_envs < 1:
+        raise ValueError(f"n_envs must be >= 1; got {n_envs}")
+    if isinstance(total_timesteps, bool) or not isinstance(total_timesteps, int) or total_timesteps < 1:
+        raise ValueError(f"total_timesteps must be a positive integer; got {total_timesteps!r}")
+    env_fn = make_env_fn(**(env_kwargs or {}))
+    vector = {"n_envs": n_envs, "vectorization": "async" if n_envs > 1 else "sync"}
+    checkpoint = out / CHECKPOINT_FILE
+    if resume:
+        if not checkpoint.exists():
+            raise FileNotFoundError(f"resume=True but there is no checkpoint at {checkpoint}")
+        ppo = PPO.load(checkpoint, env_fn, **vector, **ppo_overrides)
+    else:
+        ppo = PPO.from_preset("thesis_push_recovery", env_fn, seed=seed, **{**vector, **ppo_overrides})
+    start_steps, t0 = ppo.num_timesteps, time.perf_counter()
+    try:
+        ppo.learn(total_timesteps, log_csv=out / LOG_FILE, checkpoint_path=checkpoint,
+                  checkpoint_every=checkpoint_every, progress=progress)
+    except BaseException:
+        ppo.close()
+        raise
+    wall = time.perf_counter() - t0
+    info = {"total_timesteps": ppo.num_timesteps, "timesteps_this_run": ppo.num_timesteps - start_steps,
+            "wall_time_s_this_run": wall, "seed": ppo.seed, "n_envs": n_envs, "env_kwargs": env_kwargs or {},
+            "ppo_config": {k: v for k, v in ppo.config.items() if isinstance(v, (int, float, str, bool, type(None)))},
+            "iterations": ppo.iteration}
+    export_ppo(ppo, out / POLICY_FILE, metadata={k: info[k] for k in ("total_timesteps", "seed", "n_envs")})
+    (out / INFO_FILE).write_text(json.dumps(info, indent=2, default=str))
+    return ppo

@@ -1,0 +1,55 @@
+"""Reinforcement learning for the book (thesis §2.2) and for push recovery (thesis §4.2).
+
+Modules: :mod:`~adherent_lite.rl.returns` (returns, GAE), :mod:`~adherent_lite.rl.mdp` (finite MDPs:
+exact Bellman solutions, Monte Carlo, a gridworld), :mod:`~adherent_lite.rl.policies` (Gaussian policy,
+value network), :mod:`~adherent_lite.rl.losses` (REINFORCE to PPO objectives, adaptive KL) and
+:mod:`~adherent_lite.rl.ppo` (the trainer). Importing this package imports torch.
+
+>>> from adherent_lite.rl import PPO, gae
+>>> sorted(PPO.PRESETS)
+['pendulum', 'thesis_push_recovery']
+"""
+
+from adherent_lite.rl.losses import (
+    approx_kl,
+    clip_fraction,
+    clipped_kl_objective,
+    clipped_surrogate_objective,
+    explained_variance,
+    gaussian_kl,
+    kl_penalty_objective,
+    likelihood_ratio,
+    policy_gradient_objective,
+    reinforce_objective,
+    score_function_gradient,
+    surrogate_objective,
+    update_kl_coef,
+    value_loss,
+)
+from adherent_lite.rl.mdp import (
+    FiniteMDP,
+    GridWorld,
+    action_values,
+    advantages,
+    greedy_policy,
+    gridworld,
+    monte_carlo_values,
+    policy_evaluation,
+    sample_episode,
+    uniform_policy,
+    value_iteration,
+)
+from adherent_lite.rl.policies import GaussianPolicy, RunningMeanStd, ValueNet, gaussian_log_prob, mlp, to_env_action
+from adherent_lite.rl.ppo import DEFAULTS, OBJECTIVES, PPO, PRESETS, REWARD_TERMS_KEY
+from adherent_lite.rl.returns import episode_return, gae, returns_to_go
+
+__all__ = [
+    "PPO", "DEFAULTS", "PRESETS", "OBJECTIVES", "REWARD_TERMS_KEY",
+    "gae", "episode_return", "returns_to_go",
+    "FiniteMDP", "GridWorld", "gridworld", "policy_evaluation", "action_values", "advantages",
+    "value_iteration", "monte_carlo_values", "sample_episode", "uniform_policy", "greedy_policy",
+    "GaussianPolicy", "ValueNet", "RunningMeanStd", "mlp", "gaussian_log_prob", "to_env_action",
+    "score_function_gradient", "reinforce_objective", "policy_gradient_objective", "likelihood_ratio", "surrogate_objective",
+    "clipped_surrogate_objective", "gaussian_kl", "kl_penalty_objective", "clipped_kl_objective",
+    "update_kl_coef", "value_loss", "approx_kl", "clip_fraction", "explained_variance",
+]

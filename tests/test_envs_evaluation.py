@@ -1,0 +1,157 @@
+"""Evaluation protocols of §4.3.3, policy files and episode recordings (tiny grids: they are slow)."""
+
+import numpy as np
+import pytest
+import torch
+
+from adherent_lite.envs import (Push, PushRecoveryEnv, ZeroPolicy, evaluate_planar_pushes, evaluate_random_pushes,
+                                evaluate_thrown_sphere, load_pretrained_push_policy, record_episode)
+from adherent_lite.envs.evaluation import consecutive_withstood, run_episode
+from adherent_lite.envs.policies import PushPolicy, load_push_policy, save_push_policy
+from adherent_lite.rl.policies import GaussianPolicy, RunningMeanStd
+
+
+def test_planar_pushes_public_api_and_outcomes():
+    """Zero-action PD: stands without a push, falls under 600 N, in the push's direction."""
+    r = evaluate_planar_pushes(ZeroPolicy(), magnitudes=[0, 600], directions=2, friction=1.0, trials=1, seed=0,
+                               push_time=0.4, check_time=1.6, joint_noise_deg=0.0)
+    assert r.success_rate.shape == (2, 2) and r.success.shape == (2, 2, 1)
+    np.testing.assert_array_equal(r.success_rate, [[1.0, 1.0], [0.0, 0.0]])
+    np.testing.assert_allclose(r.angles, [0.0, np.pi])
+    assert np.all((r.fall_times[1] > 0.4) & (r.fall_times[1] <= 1.6)) and np.all(np.isnan(r.fall_times[0]))
+    assert r.friction == 1.0 and r.duration == 0.2
+    # A callable works as a policy too; inputs are checked.
+    r2 = evaluate_planar_pushes(lambda obs: np.zeros(23), magnitudes=[0], directions=1, push_time=0.1,
+                                check_time=0.2, joint_noise_deg=0.0)
+    assert r2.success_rate.tolist() == [[1.0]]
+    with pytest.raises(ValueError, match="magnitudes"):
+        evaluate_planar_pushes(ZeroPolicy(), magnitudes=[-10])
+    with pytest.raises(ValueError, match="directions"):
+        evaluate_planar_pushes(ZeroPolicy(), directions=0)
+    with pytest.raises(ValueError, match="push_time < check_time"):
+        evaluate_planar_pushes(ZeroPolicy(), magnitudes=[10], push_time=3.0, check_time=2.0)
+    with pytest.raises(TypeError, match="predict"):
+        evaluate_planar_pushes(object(), magnitudes=[10])
+
+
+def test_random_pushes_count_consecutive_withstood():
+    ps = [Push(1.0, 0.2, (1, 0, 0)), Push(3.0, 0.2, (1, 0, 0)), Push(5.0, 0.2, (1, 0, 0))]
+    assert consecutive_withstood(ps, None, 8.0) == 3
+    assert consecutive_withstood(ps, 3.5, 8.0) == 1  # fell after the 2nd push started
+    assert consecutive_withstood(ps, 0.5, 8.0) == 0
+    assert consecutive_withstood(ps, 7.0, 8.0) == 2  # the 3rd is withstood only if standing at the end
+    r = evaluate_random_pushes(ZeroPolicy(), magnitudes=[20, 800], durations=[0.2], link="chest", trials=1,
+                               episode_length=3.0, mean_interval=1.0, settle_time=0.5, joint_noise_deg=0.0)
+    assert r.consecutive.shape == (2, 1, 1) and r.link == "chest"
+    assert r.survived[0, 0, 0] and r.consecutive[0, 0, 0] == r.pushes_applied[0, 0, 0] > 0  # gentle pushes
+    assert not r.survived[1, 0, 0] and r.consecutive[1, 0, 0] <= 1  # 800 N x 0.2 s on the chest
+    with pytest.raises(ValueError, match="durations"):
+        evaluate_random_pushes(ZeroPolicy(), durations=[0.0])
+
+
+def test_thrown_sphere_hits_the_robot():
+    light = evaluate_thrown_sphere(ZeroPolicy(), directions=1, trials=1, throw_time=0.3, check_time=1.0,
+                                   joint_noise_deg=0.0)
+    assert light.hit.all() and light.success.shape == (1, 1)
+    heavy = evaluate_thrown_sphere(ZeroPolicy(), directions=1, mass=60.0, speed=3.0, throw_time=0.3,
+                                   check_time=1.5, joint_noise_deg=0.0)
+    assert heavy.hit.all() and not heavy.success.any()  # a 180 Ns blow knocks the bare PD over
+
+
+def test_run_episode_stops_at_until():
+    env = PushRecoveryEnv(randomize=False, pushes=False, joint_position_std=0.0, joint_velocity_std=0.0)
+    out = run_episode(env, ZeroPolicy(), seed=0, until=0.2)
+    assert out == {"fell": False, "fall_time": None, "time": pytest.approx(0.2), "return": out["return"], "steps": 5}
+    env.close()
+
+
+def _actor():
+    actor = GaussianPolicy(62, 23, hidden=(16, 8), activation="relu", seed=0)
+    with torch.no_grad():
+        for p in actor.parameters():
+            p.normal_(0.0, 0.3, generator=torch.Generator().manual_seed(1))
+    return actor
+
+
+def test_policy_file_roundtrip(tmp_path):
+    actor = _actor()
+    rms = RunningMeanStd(62)
+    rms.update(np.random.default_rng(0).normal(2.0, 3.0, (100, 62)))
+    bound = np.full(23, np.pi)
+    path = save_push_policy(tmp_path / "push_recovery_policy.pt", actor, -bound, bound, "clip", rms, {"steps": 10})
+    assert (tmp_path / "push_recovery_policy_obs.npz").exists()
+    policy = load_push_policy(path)
+    obs = np.random.default_rng(1).normal(size=(5, 62))
+    expected = actor(torch.as_tensor(rms.normalize(obs), dtype=torch.float32)).detach().numpy()
+    np.testing.assert_allclose(policy.predict(obs), np.clip(expected, -np.pi, np.pi), rtol=1e-5, atol=1e-6)
+    assert policy.predict(obs[0]).shape == (23,) and policy.metadata == {"steps": 10}
+    noisy = policy.predict(obs, deterministic=False)
+    assert noisy.shape == (5, 23) and not np.allclose(noisy, policy.predict(obs))
+    with pytest.raises(ValueError, match=r"obs must have shape \(62,\)"):
+        policy.predict(np.zeros(61))
+    # Loaded through the public loader from an explicit path, and usable by the protocols.
+    loaded = load_pretrained_push_policy(path)
+    assert isinstance(loaded, PushPolicy)
+    r = evaluate_planar_pushes(loaded, magnitudes=[0], directions=1, push_time=0.1, check_time=0.2)
+    assert r.success_rate.shape == (1, 1)
+
+
+def test_ppo_checkpoint_is_accepted(tmp_path):
+    from adherent_lite.rl import PPO
+
+    ppo = PPO(lambda: PushRecoveryEnv(pushes=False, episode_length=0.2), n_envs=1, batch_size=8, minibatch_size=8,
+              hidden=(8,), activation="relu", normalize_obs=True, seed=0)
+    try:
+        ppo.save(tmp_path / "ckpt.pt")
+        policy = load_push_policy(tmp_path / "ckpt.pt")
+        obs = np.random.default_rng(0).uniform(-1, 1, (3, 62))
+        np.testing.assert_allclose(policy.predict(obs), ppo.predict(obs), rtol=1e-5, atol=1e-6)
+    finally:
+        ppo.close()
+
+
+def test_missing_pretrained_policy_names_the_training_command(tmp_path, monkeypatch):
+    monkeypatch.setenv("ADHERENT_LITE_DATA", str(tmp_path))
+    with pytest.raises(FileNotFoundError, match="adherent-lite train-push"):
+        load_pretrained_push_policy()
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        load_pretrained_push_policy(tmp_path / "nope.pt")
+    (tmp_path / "bad.pt").write_bytes(b"")
+    torch.save({"format": "something else"}, tmp_path / "bad.pt")
+    with pytest.raises(ValueError, match="neither a push-policy file"):
+        load_push_policy(tmp_path / "bad.pt")
+
+
+def test_record_episode_to_meshcat_animation():
+    env = PushRecoveryEnv(randomize=False, joint_position_std=0.0, joint_velocity_std=0.0,
+                          render_mode="rgb_array", render_width=32, render_height=24)
+    rec = record_episode(env, ZeroPolicy(), seconds=0.4, seed=0, options={"pushes": [Push(0.1, 0.2, (50, 0, 0))]},
+                         render=True)
+    env.close()
+    assert rec.times.shape == (11,) and rec.H_base.shape == (11, 4, 4) and rec.s.shape == (11, 32)
+    assert len(rec.frames) == 11 and rec.frames[0].shape == (24, 32, 3)
+    assert not rec.fell and rec.duration == pytest.approx(0.4)
+    assert set(rec.reward_terms) >= {"postural", "links_in_contact"} and rec.reward_terms["postural"].shape == (11,)
+    np.testing.assert_allclose(sum(rec.reward_terms.values()), rec.rewards, atol=1e-9)
+    scene = rec.animation(stride=2, mesh_cell=0.05)
+    html = scene.to_html()
+    assert "MeshCat.Viewer" in html and scene.n_commands > 10
+    with pytest.raises(ValueError, match="stride"):
+        rec.animation(stride=0)
+
+
+def test_train_push_recovery_writes_logs_policy_and_resumes(tmp_path):
+    from adherent_lite.envs.training import train_push_recovery
+
+    kw = dict(n_envs=1, seed=0, env_kwargs={"episode_length": 0.4}, batch_size=20, minibatch_size=10, n_epochs=1,
+              hidden=(8,), value_hidden=(8,), progress=False)
+    train_push_recovery(tmp_path, total_timesteps=20, **kw).close()
+    for name in ("progress.csv", "checkpoint.pt", "push_recovery_policy.pt", "train_info.json"):
+        assert (tmp_path / name).exists(), name
+    assert "reward_terms/postural" in (tmp_path / "progress.csv").read_text().splitlines()[0]
+    ppo = train_push_recovery(tmp_path, total_timesteps=40, resume=True, **kw)
+    assert ppo.num_timesteps == 40 and ppo.iteration == 2
+    obs = np.zeros((2, 62))
+    np.testing.assert_allclose(load_push_policy(tmp_path / "push_recovery_policy.pt").predict(obs), ppo.predict(obs),
+                               rtol=1e-5, atol=1e-6)
+    ppo.close()
