@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from adherent_lite.checks import as_array, as_positive
+
 GRAVITY = 9.81
 GRAVITY_VECTOR = np.array([0.0, 0.0, -GRAVITY])
 
@@ -55,31 +57,21 @@ __all__ = [
 
 
 # --- validation helpers ------------------------------------------------------------------------
-def _array(x, name: str, shape_tail: tuple[int, ...] | None = None, allow_batch: bool = True) -> np.ndarray:
-    """Float array, finite, whose trailing dimensions are ``shape_tail`` (any leading batch dims)."""
+def _array(x, name: str, shape_tail: tuple[int, ...] | None = None) -> np.ndarray:
+    """Float array, finite, whose trailing dimensions are ``shape_tail`` (any leading batch dims).
+
+    The batched counterpart of :func:`adherent_lite.checks.as_array` (exact shape)."""
     try:
         arr = np.asarray(x, dtype=float)
     except (TypeError, ValueError) as err:
         raise TypeError(f"{name} must be a numeric array; got {type(x).__name__}") from err
     if shape_tail is not None:
         n = len(shape_tail)
-        ok = arr.shape[arr.ndim - n :] == shape_tail if arr.ndim >= n else False
-        if not ok or (not allow_batch and arr.ndim != n):
-            want = f"(..., {', '.join(map(str, shape_tail))})" if allow_batch else str(shape_tail)
-            raise ValueError(f"{name} must have shape {want}; got {arr.shape}")
+        if arr.ndim < n or arr.shape[arr.ndim - n :] != shape_tail:
+            raise ValueError(f"{name} must have shape (..., {', '.join(map(str, shape_tail))}); got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite; got NaN or inf")
     return arr
-
-
-def _positive(x, name: str) -> float:
-    try:
-        value = float(x)
-    except (TypeError, ValueError) as err:
-        raise TypeError(f"{name} must be a positive number; got {type(x).__name__}") from err
-    if not np.isfinite(value) or value <= 0.0:
-        raise ValueError(f"{name} must be a positive finite number; got {x!r}")
-    return value
 
 
 # --- §1.3.1 linear inverted pendulum -----------------------------------------------------------
@@ -92,7 +84,7 @@ def omega_from_height(com_height, gravity=GRAVITY) -> float:
     >>> round(omega_from_height(0.53), 4)
     4.3023
     """
-    return float(np.sqrt(_positive(gravity, "gravity") / _positive(com_height, "com_height")))
+    return float(np.sqrt(as_positive(gravity, "gravity") / as_positive(com_height, "com_height")))
 
 
 def lip_contact_force(com, contact, mass, gravity=GRAVITY) -> np.ndarray:
@@ -106,15 +98,15 @@ def lip_contact_force(com, contact, mass, gravity=GRAVITY) -> np.ndarray:
     >>> lip_contact_force([0.1, 0.0, 0.5], [0.0, 0.0, 0.0], mass=1.0)
     array([1.962, 0.   , 9.81 ])
     """
-    com = _array(com, "com", (3,), allow_batch=False)
-    contact = _array(contact, "contact", (3,), allow_batch=False)
-    mass = _positive(mass, "mass")
+    com = as_array(com, (3,), "com")
+    contact = as_array(contact, (3,), "contact")
+    mass = as_positive(mass, "mass")
     height = com[2] - contact[2]
     if height <= 0.0:
         raise ValueError(
             f"the CoM must be above the contact point (e3^T (x_CoM - x_p) > 0); got height {height:.6g}"
         )
-    omega2 = _positive(gravity, "gravity") / height
+    omega2 = as_positive(gravity, "gravity") / height
     return mass * omega2 * (com - contact)
 
 
@@ -128,7 +120,7 @@ def lip_state_space(omega) -> tuple[np.ndarray, np.ndarray]:
     >>> np.linalg.eigvals(A)
     array([ 2., -2.])
     """
-    w = _positive(omega, "omega")
+    w = as_positive(omega, "omega")
     return np.array([[0.0, 1.0], [w * w, 0.0]]), np.array([0.0, -w * w])
 
 
@@ -139,8 +131,8 @@ def lip_discrete(omega, dt) -> tuple[np.ndarray, np.ndarray]:
     B_d = [1 − cosh, −ω sinh](ω dt): exact when the ZMP is constant over each sample. Peer:
     ``scipy.linalg.expm`` of the augmented matrix [[A, B], [0, 0]] (checked in tests/test_lip.py).
     """
-    w = _positive(omega, "omega")
-    dt = _positive(dt, "dt")
+    w = as_positive(omega, "omega")
+    dt = as_positive(dt, "dt")
     c, s = np.cosh(w * dt), np.sinh(w * dt)
     return np.array([[c, s / w], [w * s, c]]), np.array([1.0 - c, -w * s])
 
@@ -159,7 +151,7 @@ def lip_solution(com, com_dot, zmp, omega, t) -> tuple[np.ndarray, np.ndarray]:
     com = _array(com, "com", (2,))
     com_dot = _array(com_dot, "com_dot", (2,))
     zmp = _array(zmp, "zmp", (2,))
-    w = _positive(omega, "omega")
+    w = as_positive(omega, "omega")
     t = _array(t, "t")
     if np.any(t < 0):
         raise ValueError("t must be >= 0 (elapsed time since the initial state)")
@@ -177,7 +169,7 @@ def lip_step(com, com_dot, zmp, omega, dt) -> tuple[np.ndarray, np.ndarray]:
     >>> bool(np.isclose(x[0], 0.1 / 3.0 * np.sinh(0.03)))
     True
     """
-    _positive(dt, "dt")
+    as_positive(dt, "dt")
     return lip_solution(com, com_dot, zmp, omega, dt)
 
 
@@ -196,7 +188,7 @@ def zmp_local(wrench, plane_height=0.0, min_normal_force=1e-9) -> np.ndarray:
     array([0.03, 0.02])
     """
     w = _array(wrench, "wrench", (6,))
-    h = float(_array(plane_height, "plane_height", (), allow_batch=False))
+    h = float(as_array(plane_height, (), "plane_height"))
     fz = w[..., 2]
     if np.any(fz <= min_normal_force):
         raise ValueError(
@@ -229,7 +221,7 @@ def zmp_global(wrenches, transforms, plane_height=0.0, tol=1e-6) -> np.ndarray:
 
     for k in range(H.shape[0]):
         as_transform(H[k], name=f"transforms[{k}]")
-    h = float(_array(plane_height, "plane_height", (), allow_batch=False))
+    h = float(as_array(plane_height, (), "plane_height"))
     if np.max(np.abs(H[:, :3, 2] - np.array([0.0, 0.0, 1.0]))) > tol:
         raise ValueError("zmp_global (Eq. 1.3.13) needs every contact frame's z axis vertical (flat, coplanar contacts)")
     heights = H[:, 2, 3] + h
@@ -258,8 +250,8 @@ def place_points(points, position=(0.0, 0.0), yaw=0.0) -> np.ndarray:
     p = _array(points, "points")
     if p.ndim != 2 or p.shape[1] not in (2, 3):
         raise ValueError(f"points must have shape (K, 2) or (K, 3); got {p.shape}")
-    position = _array(position, "position", (2,), allow_batch=False)
-    yaw = float(_array(yaw, "yaw", (), allow_batch=False))
+    position = as_array(position, (2,), "position")
+    yaw = float(as_array(yaw, (), "yaw"))
     c, s = np.cos(yaw), np.sin(yaw)
     return p[:, :2] @ np.array([[c, s], [-s, c]]) + position
 
@@ -287,7 +279,7 @@ class SupportPolygon:
             if pts.ndim != 2 or pts.shape[1] not in (2, 3):
                 raise ValueError(f"points must have shape (K, 2) or (K, 3); got {pts.shape}")
             pts = pts[:, :2]
-        margin = float(_array(margin, "margin", (), allow_batch=False))
+        margin = float(as_array(margin, (), "margin"))
         if margin < 0:
             raise ValueError(f"margin must be >= 0; got {margin}")
         from scipy.optimize import linprog
@@ -356,7 +348,7 @@ def dcm(com, com_dot, omega) -> np.ndarray:
     com_dot = _array(com_dot, "com_dot")
     if com.shape[-1:] not in ((2,), (3,)) or com_dot.shape[-1:] != com.shape[-1:]:
         raise ValueError(f"com and com_dot must be (..., 2) or (..., 3) arrays of the same size; got {com.shape}, {com_dot.shape}")
-    return com + com_dot / _positive(omega, "omega")
+    return com + com_dot / as_positive(omega, "omega")
 
 
 def ecmp(com, force, mass, b) -> np.ndarray:
@@ -366,7 +358,7 @@ def ecmp(com, force, mass, b) -> np.ndarray:
     """
     com = _array(com, "com", (3,))
     force = _array(force, "force", (3,))
-    return com - _positive(b, "b") ** 2 * force / _positive(mass, "mass")
+    return com - as_positive(b, "b") ** 2 * force / as_positive(mass, "mass")
 
 
 def vrp(ecmp_point, b, gravity_vector=GRAVITY_VECTOR) -> np.ndarray:
@@ -379,20 +371,20 @@ def vrp(ecmp_point, b, gravity_vector=GRAVITY_VECTOR) -> np.ndarray:
     array([0.    , 0.    , 0.0981])
     """
     e = _array(ecmp_point, "ecmp", (3,))
-    g = _array(gravity_vector, "gravity_vector", (3,), allow_batch=False)
-    return e - _positive(b, "b") ** 2 * g
+    g = as_array(gravity_vector, (3,), "gravity_vector")
+    return e - as_positive(b, "b") ** 2 * g
 
 
 def dcm_velocity(dcm_point, zmp, omega) -> np.ndarray:
     """Planar DCM dynamics ξ̇ = ω (ξ − x_ZMP) (Eq. 1.3.25): the ZMP repels the DCM."""
-    return _positive(omega, "omega") * (_array(dcm_point, "dcm", (2,)) - _array(zmp, "zmp", (2,)))
+    return as_positive(omega, "omega") * (_array(dcm_point, "dcm", (2,)) - _array(zmp, "zmp", (2,)))
 
 
 def com_velocity(com, dcm_point, omega) -> np.ndarray:
     """Planar CoM dynamics ẋ = −ω (x − ξ) (Eq. 1.3.26): the CoM follows the DCM (stable)."""
-    return -_positive(omega, "omega") * (_array(com, "com", (2,)) - _array(dcm_point, "dcm", (2,)))
+    return -as_positive(omega, "omega") * (_array(com, "com", (2,)) - _array(dcm_point, "dcm", (2,)))
 
 
 def zmp_from_dcm(dcm_point, dcm_dot, omega) -> np.ndarray:
     """ZMP implied by a DCM trajectory, x_ZMP = ξ − ξ̇/ω (Eq. 1.3.25 solved for the ZMP)."""
-    return _array(dcm_point, "dcm", (2,)) - _array(dcm_dot, "dcm_dot", (2,)) / _positive(omega, "omega")
+    return _array(dcm_point, "dcm", (2,)) - _array(dcm_dot, "dcm_dot", (2,)) / as_positive(omega, "omega")

@@ -40,7 +40,7 @@ from typing import Sequence
 
 import numpy as np
 
-from adherent_lite import rigid
+from adherent_lite import checks, rigid
 
 SYSTEM_REPRESENTATIONS = ("mixed", "left")
 """System-velocity representations accepted by the Jacobian and momentum functions."""
@@ -75,7 +75,7 @@ def _lookup(name, index: dict[str, int], kind: str) -> int:
 
 def _check_configuration(H_base, s, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
     """Validate q = (ᴵH_B, s) of Eq. (1.2.13)."""
-    return rigid.as_transform(H_base, "H_base"), rigid._as_array(s, (n_joints,), "s")
+    return rigid.as_transform(H_base, "H_base"), checks.as_array(s, (n_joints,), "s")
 
 
 def pinocchio_configuration(H_base, s) -> np.ndarray:
@@ -97,7 +97,7 @@ def _check_wrenches(contact_frames, wrenches) -> tuple[tuple[str, ...], np.ndarr
     if isinstance(contact_frames, str):
         raise TypeError("contact_frames must be a sequence of frame names (e.g. ['l_sole', 'r_sole']), not a string")
     contact_frames = tuple(contact_frames)
-    wrenches = rigid._as_array(wrenches, (len(contact_frames), 6), "wrenches")
+    wrenches = checks.as_array(wrenches, (len(contact_frames), 6), "wrenches")
     return contact_frames, wrenches
 
 
@@ -150,9 +150,9 @@ def integrate_configuration(H_base, s, nu, dt: float, representation: str = "mix
     """
     representation = _check_system_representation(representation)
     H_base = rigid.as_transform(H_base, "H_base")
-    s = rigid._as_array(s, np.shape(s), "s")
-    nu = rigid._as_array(nu, (6 + s.size,), "nu")
-    dt = rigid._as_scalar(dt, "dt")
+    s = checks.as_array(s, np.shape(s), "s")
+    nu = checks.as_array(nu, (6 + s.size,), "nu")
+    dt = checks.as_scalar(dt, "dt")
     if representation == "left":
         H = H_base @ rigid.exp_se3(dt * nu[:6])
     else:
@@ -170,7 +170,7 @@ def numerical_jacobian(forward_kinematics, H_base, s, representation: str = "mix
     """
     representation = _check_system_representation(representation)
     H_base = rigid.as_transform(H_base, "H_base")
-    s = rigid._as_array(s, np.shape(s), "s")
+    s = checks.as_array(s, np.shape(s), "s")
     H_F = forward_kinematics(H_base, s)
     velocity = rigid.left_trivialized_velocity if representation == "left" else rigid.mixed_velocity
     J = np.zeros((6, 6 + s.size))
@@ -355,7 +355,7 @@ class KinematicTree:
         Entry 0 (the base, which has no parent joint) is the identity. The joint rotation uses the
         corrected Rodrigues formula (:func:`adherent_lite.rigid.rodrigues`, Eq. 1.2.5 erratum).
         """
-        s = rigid._as_array(s, (self.n_joints,), "s")
+        s = checks.as_array(s, (self.n_joints,), "s")
         joint = np.tile(np.eye(4), (self.n_links, 1, 1))
         for k in range(self.n_joints):
             joint[k + 1, :3, :3] = rigid.rodrigues(self.joint_axes[k], s[k])
@@ -603,7 +603,7 @@ class PinocchioKinematics:
         """
         representation = _check_system_representation(representation)
         H_base, q = self._q(H_base, s)
-        nu = rigid._as_array(nu, (6 + self.n_joints,), "nu")
+        nu = checks.as_array(nu, (6 + self.n_joints,), "nu")
         if representation == "left":
             return np.array(self._pin.nonLinearEffects(self.model, self.data, q, nu))
         T = self._velocity_map(H_base)

@@ -41,12 +41,13 @@ True
 from __future__ import annotations
 
 import math
-import numbers
 import time
 from dataclasses import dataclass, field
 from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
+
+from adherent_lite.checks import as_count, as_finite_array, as_real, as_rng
 
 ACTIVATIONS = ("sigmoid", "tanh", "relu", "elu", "linear")
 """Names accepted wherever an activation is chosen (Eqs. 2.1.2–2.1.6)."""
@@ -63,51 +64,13 @@ _DTYPES = (np.float32, np.float64)
 # --------------------------------------------------------------------------------------------
 
 
-def _as_float_array(x, name: str, dtype=np.float64) -> np.ndarray:
-    """A finite real array of ``dtype``; TypeError for non-numeric input, ValueError for NaN/inf."""
-    arr = np.asarray(x)
-    if arr.dtype == object or not (
-        np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer) or arr.dtype == bool
-    ):
-        raise TypeError(f"{name} must be a real numeric array; got dtype {arr.dtype}")
-    arr = arr.astype(dtype, copy=False)
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite; got {int(np.size(arr) - np.isfinite(arr).sum())} NaN or inf entries")
-    return arr
-
-
 def _as_batch(x, n_cols: int, name: str, dtype=np.float64) -> np.ndarray:
     """A finite (N, n_cols) float array with N >= 1."""
-    arr = _as_float_array(x, name, dtype)
+    arr = as_finite_array(x, name, dtype)
     if arr.ndim != 2 or arr.shape[1] != n_cols or arr.shape[0] < 1:
         hint = f"; use {name}[None, :] for a single sample" if arr.shape == (n_cols,) else ""
         raise ValueError(f"{name} must have shape (N, {n_cols}) with N >= 1; got {arr.shape}{hint}")
     return arr
-
-
-def _as_positive(x, name: str, allow_zero: bool = False) -> float:
-    if isinstance(x, bool) or not isinstance(x, numbers.Real):
-        raise TypeError(f"{name} must be a real number; got {type(x).__name__}")
-    x = float(x)
-    if not math.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
-        raise ValueError(f"{name} must be {'>= 0' if allow_zero else '> 0'} and finite; got {x}")
-    return x
-
-
-def _as_count(x, name: str, minimum: int = 1) -> int:
-    if isinstance(x, bool) or not isinstance(x, numbers.Integral):
-        raise TypeError(f"{name} must be an integer; got {type(x).__name__}")
-    if x < minimum:
-        raise ValueError(f"{name} must be >= {minimum}; got {x}")
-    return int(x)
-
-
-def _rng(seed) -> np.random.Generator:
-    if isinstance(seed, np.random.Generator):
-        return seed
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-        raise TypeError(f"seed must be a non-negative integer or a numpy.random.Generator; got {seed!r}")
-    return np.random.default_rng(int(seed))
 
 
 def _check_activation(name) -> str:
@@ -167,8 +130,8 @@ def activation(name: str, z, alpha: float = 1.0) -> np.ndarray:
     array([0., 2.])
     """
     name = _check_activation(name)
-    alpha = _as_positive(alpha, "alpha")
-    z = _as_float_array(z, "z")
+    alpha = as_real(alpha, "alpha", low=0, low_open=True)
+    z = as_finite_array(z, "z")
     return _forward_act(name, z, alpha)
 
 
@@ -182,8 +145,8 @@ def activation_derivative(name: str, z, alpha: float = 1.0) -> np.ndarray:
     array([1.])
     """
     name = _check_activation(name)
-    alpha = _as_positive(alpha, "alpha")
-    z = _as_float_array(z, "z")
+    alpha = as_real(alpha, "alpha", low=0, low_open=True)
+    z = as_finite_array(z, "z")
     return _derivative_act(name, z, _forward_act(name, z, alpha), alpha)
 
 
@@ -228,7 +191,7 @@ def softmax(z, axis: int = -1) -> np.ndarray:
     >>> softmax([0.0, np.log(3.0)]).round(6)
     array([0.25, 0.75])
     """
-    z = _as_float_array(z, "z")
+    z = as_finite_array(z, "z")
     if z.ndim == 0:
         raise ValueError("softmax needs at least a 1-D array z; got a scalar")
     e = np.exp(z - np.max(z, axis=axis, keepdims=True))
@@ -240,8 +203,8 @@ def softmax_backward(s, grad_s, axis: int = -1) -> np.ndarray:
 
     ∂J/∂z_i = s_i (∂J/∂s_i − Σ_j s_j ∂J/∂s_j), the Jacobian diag(s) − s sᵀ applied to ∂J/∂s.
     """
-    s = _as_float_array(s, "s")
-    grad_s = _as_float_array(grad_s, "grad_s")
+    s = as_finite_array(s, "s")
+    grad_s = as_finite_array(grad_s, "grad_s")
     if s.shape != grad_s.shape:
         raise ValueError(f"grad_s must have the shape of s {s.shape}; got {grad_s.shape}")
     return s * (grad_s - np.sum(s * grad_s, axis=axis, keepdims=True))
@@ -267,15 +230,15 @@ def glorot_bound(fan_in: int, fan_out: int, as_printed: bool = False) -> float:
     >>> round(glorot_bound(3, 3), 6), round(glorot_bound(3, 3, as_printed=True), 6)
     (1.0, 2.44949)
     """
-    fan_in = _as_count(fan_in, "fan_in")
-    fan_out = _as_count(fan_out, "fan_out")
+    fan_in = as_count(fan_in, "fan_in")
+    fan_out = as_count(fan_out, "fan_out")
     numerator = 6.0 if as_printed else math.sqrt(6.0)
     return numerator / math.sqrt(fan_in + fan_out)
 
 
 def glorot_uniform(fan_in: int, fan_out: int, seed=0, as_printed: bool = False, dtype=np.float64) -> np.ndarray:
     """A (fan_out, fan_in) weight matrix drawn from U(−bound, bound), bound = :func:`glorot_bound`."""
-    rng = _rng(seed)
+    rng = as_rng(seed)
     bound = glorot_bound(fan_in, fan_out, as_printed=as_printed)
     return rng.uniform(-bound, bound, size=(fan_out, fan_in)).astype(dtype)
 
@@ -331,13 +294,13 @@ class MLP:
             widths = []
         if len(widths) < 2:
             raise ValueError(f"sizes must be a list [n_in, ..., n_out] of at least 2 layer widths; got {sizes!r}")
-        self.sizes = tuple(_as_count(n, f"sizes[{i}]") for i, n in enumerate(widths))
+        self.sizes = tuple(as_count(n, f"sizes[{i}]") for i, n in enumerate(widths))
         self.activation = _check_activation(activation)
-        self.alpha = _as_positive(alpha, "alpha")
+        self.alpha = as_real(alpha, "alpha", low=0, low_open=True)
         if init not in INITS:
             raise ValueError(f"unknown init {init!r}; expected one of {', '.join(INITS)}")
         self.dtype = _check_dtype(dtype)
-        rng = _rng(seed)
+        rng = as_rng(seed)
         self.params: list[tuple[np.ndarray, np.ndarray]] = [
             (
                 glorot_uniform(n_in, n_out, rng, as_printed=(init == "glorot_as_printed"), dtype=self.dtype),
@@ -360,7 +323,7 @@ class MLP:
         for l, pair in enumerate(params):
             if isinstance(pair, (str, bytes)) or not isinstance(pair, Sequence) or len(pair) != 2:
                 raise ValueError(f"params[{l}] must be a (W, b) pair")
-            W = np.array(_as_float_array(pair[0], f"params[{l}][0] (W)", dtype))
+            W = np.array(as_finite_array(pair[0], f"params[{l}][0] (W)", dtype))
             if W.ndim != 2 or W.size == 0:
                 raise ValueError(f"params[{l}][0] (W) must be a non-empty 2-D (out, in) matrix; got shape {W.shape}")
             if l and W.shape[1] != pairs[-1][0].shape[0]:
@@ -368,14 +331,14 @@ class MLP:
                     f"params[{l}][0] (W) must have {pairs[-1][0].shape[0]} columns to follow layer {l - 1}; "
                     f"got shape {W.shape}"
                 )
-            b = np.array(_as_float_array(pair[1], f"params[{l}][1] (b)", dtype))
+            b = np.array(as_finite_array(pair[1], f"params[{l}][1] (b)", dtype))
             if b.shape != (W.shape[0],):
                 raise ValueError(f"params[{l}][1] (b) must have shape ({W.shape[0]},); got {b.shape}")
             pairs.append((W, b))
         mlp = cls.__new__(cls)
         mlp.sizes = (pairs[0][0].shape[1],) + tuple(W.shape[0] for W, _ in pairs)
         mlp.activation = _check_activation(activation)
-        mlp.alpha = _as_positive(alpha, "alpha")
+        mlp.alpha = as_real(alpha, "alpha", low=0, low_open=True)
         mlp.dtype = dtype
         mlp.params = pairs
         return mlp
@@ -443,7 +406,7 @@ class MLP:
         if not isinstance(cache, ForwardCache) or len(cache.z) != self.depth:
             raise TypeError("cache must be the ForwardCache returned by this MLP's forward_cache")
         N = cache.a[0].shape[0]
-        delta = _as_float_array(grad_output, "grad_output", self.dtype)
+        delta = as_finite_array(grad_output, "grad_output", self.dtype)
         if delta.shape != (N, self.n_out):
             raise ValueError(f"grad_output must have shape ({N}, {self.n_out}) like the output; got {delta.shape}")
         grads: list[tuple[np.ndarray, np.ndarray]] = [None] * self.depth  # type: ignore[list-item]
@@ -493,8 +456,8 @@ def mse(Y_hat, Y) -> float:
     >>> mse([[1.0, 1.0]], [[0.0, 0.0]])
     2.0
     """
-    Y_hat = _as_float_array(Y_hat, "Y_hat")
-    Y = _as_float_array(Y, "Y")
+    Y_hat = as_finite_array(Y_hat, "Y_hat")
+    Y = as_finite_array(Y, "Y")
     if Y_hat.ndim != 2 or Y_hat.shape != Y.shape:
         raise ValueError(f"Y_hat and Y must be (N, m) arrays of the same shape; got {Y_hat.shape} and {Y.shape}")
     return float(np.sum((Y_hat - Y) ** 2) / Y.shape[0])
@@ -510,7 +473,7 @@ def mse_loss_and_grads(mlp: MLP, X, Y, weight_decay: float = 0.0):
     """
     mlp = _check_mlp(mlp)
     X, Y = _check_xy(mlp, X, Y)
-    lam = _as_positive(weight_decay, "weight_decay", allow_zero=True)
+    lam = as_real(weight_decay, "weight_decay", low=0)
     cache = mlp._forward_cache(X)
     residual = cache.a[-1] - Y
     N = X.shape[0]
@@ -536,7 +499,7 @@ def gaussian_nll(Y_hat, Y, sigma: float = 1.0) -> float:
     >>> round(gaussian_nll([[0.0]], [[0.0]]), 6)  # (1/2) log 2π
     0.918939
     """
-    sigma = _as_positive(sigma, "sigma")
+    sigma = as_real(sigma, "sigma", low=0, low_open=True)
     sse = mse(Y_hat, Y) * np.shape(Y)[0]
     N, m = np.shape(Y)
     return float(N * m * math.log(sigma) + 0.5 * N * m * math.log(2.0 * math.pi) + sse / (2.0 * sigma**2))
@@ -549,7 +512,7 @@ def gaussian_nll_and_grads(mlp: MLP, X, Y, sigma: float = 1.0):
     """
     mlp = _check_mlp(mlp)
     X, Y = _check_xy(mlp, X, Y)
-    sigma = _as_positive(sigma, "sigma")
+    sigma = as_real(sigma, "sigma", low=0, low_open=True)
     cache = mlp._forward_cache(X)
     residual = cache.a[-1] - Y
     loss = gaussian_nll(cache.a[-1], Y, sigma)
@@ -605,14 +568,14 @@ def gradient_check(
     mlp = _check_mlp(mlp)
     if mlp.dtype is not np.float64:
         raise TypeError("gradient_check needs a float64 MLP (finite differences are meaningless in float32)")
-    eps = _as_positive(eps, "eps")
+    eps = as_real(eps, "eps", low=0, low_open=True)
     X, Y = _check_xy(mlp, X, Y)
     _, grads = loss_fn(mlp, X, Y, **loss_kwargs)
     arrays = [p for pair in mlp.params for p in pair]
     flat_grads = [g for pair in grads for g in pair]
     entries = [(k, j) for k, p in enumerate(arrays) for j in range(p.size)]
-    if max_entries is not None and _as_count(max_entries, "max_entries") < len(entries):
-        pick = _rng(seed).choice(len(entries), size=max_entries, replace=False)
+    if max_entries is not None and as_count(max_entries, "max_entries") < len(entries):
+        pick = as_rng(seed).choice(len(entries), size=max_entries, replace=False)
         entries = [entries[i] for i in np.sort(pick)]
     analytic = np.empty(len(entries))
     numeric = np.empty(len(entries))
@@ -628,7 +591,7 @@ def gradient_check(
         analytic[i] = flat_grads[k].reshape(-1)[j]
     if floor is None:
         floor = max(1e-4 * float(np.abs(analytic).max()), np.finfo(float).tiny)
-    floor = _as_positive(floor, "floor")
+    floor = as_real(floor, "floor", low=0, low_open=True)
     abs_err = np.abs(analytic - numeric)
     rel_err = abs_err / np.maximum(np.maximum(np.abs(analytic), np.abs(numeric)), floor)
     norm_scale = max(float(np.linalg.norm(analytic)), float(np.linalg.norm(numeric)), np.finfo(float).tiny)
@@ -657,10 +620,10 @@ def linear_lr_decay(k: int, lr0: float, lr_final: float, tau: int) -> float:
     >>> linear_lr_decay(5, 1.0, 0.0, 10), linear_lr_decay(20, 1.0, 0.1, 10)
     (0.5, 0.1)
     """
-    k = _as_count(k, "k", minimum=0)
-    lr0 = _as_positive(lr0, "lr0")
-    lr_final = _as_positive(lr_final, "lr_final", allow_zero=True)
-    tau = _as_count(tau, "tau")
+    k = as_count(k, "k", minimum=0)
+    lr0 = as_real(lr0, "lr0", low=0, low_open=True)
+    lr_final = as_real(lr_final, "lr_final", low=0)
+    tau = as_count(tau, "tau")
     if k >= tau:
         return lr_final
     alpha = k / tau
@@ -682,11 +645,11 @@ class _LinearDecay:
     """Learning-rate bookkeeping shared by the optimizers: constant, or Eq. 2.1.24 when asked."""
 
     def _init_lr(self, lr, lr_final, decay_steps) -> None:
-        self.lr = _as_positive(lr, "lr")
+        self.lr = as_real(lr, "lr", low=0, low_open=True)
         if (lr_final is None) != (decay_steps is None):
             raise ValueError("lr_final and decay_steps must be given together (linear decay, Eq. 2.1.24)")
-        self.lr_final = None if lr_final is None else _as_positive(lr_final, "lr_final", allow_zero=True)
-        self.decay_steps = None if decay_steps is None else _as_count(decay_steps, "decay_steps")
+        self.lr_final = None if lr_final is None else as_real(lr_final, "lr_final", low=0)
+        self.decay_steps = None if decay_steps is None else as_count(decay_steps, "decay_steps")
         self.t = 0  # number of updates done so far
 
     def current_lr(self) -> float:
@@ -733,10 +696,10 @@ class Adam(_LinearDecay):
                  lr_final: float | None = None, decay_steps: int | None = None):
         self._init_lr(lr, lr_final, decay_steps)
         for name, beta in (("beta1", beta1), ("beta2", beta2)):
-            if not 0.0 <= _as_positive(beta, name, allow_zero=True) < 1.0:
+            if not 0.0 <= as_real(beta, name, low=0) < 1.0:
                 raise ValueError(f"{name} must be in [0, 1); got {beta}")
         self.beta1, self.beta2 = float(beta1), float(beta2)
-        self.eps = _as_positive(eps, "eps")
+        self.eps = as_real(eps, "eps", low=0, low_open=True)
         self._m: list[np.ndarray] | None = None
         self._v: list[np.ndarray] | None = None
 
@@ -765,9 +728,9 @@ def minibatch_indices(n_samples: int, batch_size: int | None, seed=0) -> Iterato
     (gradient descent). The last minibatch of an epoch may be smaller. Share this stream to feed
     the same minibatches to another implementation (e.g. the torch twin in the notebook).
     """
-    n_samples = _as_count(n_samples, "n_samples")
-    rng = _rng(seed)
-    if batch_size is None or _as_count(batch_size, "batch_size") >= n_samples:
+    n_samples = as_count(n_samples, "n_samples")
+    rng = as_rng(seed)
+    if batch_size is None or as_count(batch_size, "batch_size") >= n_samples:
         while True:
             yield [np.arange(n_samples)]
     while True:
@@ -822,8 +785,8 @@ def train(
     mlp = _check_mlp(mlp)
     X, Y = _check_xy(mlp, X, Y)
     optimizer = _check_optimizer(optimizer)
-    epochs = _as_count(epochs, "epochs")
-    lam = _as_positive(weight_decay, "weight_decay", allow_zero=True)
+    epochs = as_count(epochs, "epochs")
+    lam = as_real(weight_decay, "weight_decay", low=0)
     has_val = X_val is not None or Y_val is not None
     if has_val:
         X_val, Y_val = _check_xy(mlp, X_val, Y_val)
@@ -865,9 +828,9 @@ _TOY_BOWL = 0.1
 
 def make_toy_samples_2d(n_samples: int = 256, spread: float = 2.0, seed=0) -> np.ndarray:
     """Per-sample tilts c^i ∈ R² (zero mean) for :func:`toy_loss_2d`, drawn from N(0, spread² I)."""
-    n_samples = _as_count(n_samples, "n_samples", minimum=2)
-    spread = _as_positive(spread, "spread", allow_zero=True)
-    C = _rng(seed).normal(0.0, spread, size=(n_samples, 2))
+    n_samples = as_count(n_samples, "n_samples", minimum=2)
+    spread = as_real(spread, "spread", low=0)
+    C = as_rng(seed).normal(0.0, spread, size=(n_samples, 2))
     return C - C.mean(axis=0)
 
 
@@ -881,7 +844,7 @@ def toy_loss_2d(theta, samples=None):
     Eq. 2.1.21, whose variance shrinks like 1/k. ``theta`` may be (..., 2) (a grid); ``samples``
     None means the full-batch loss g. Returns ``(loss, grad)`` with shapes (...) and (..., 2).
     """
-    theta = _as_float_array(theta, "theta")
+    theta = as_finite_array(theta, "theta")
     if theta.shape[-1:] != (2,):
         raise ValueError(f"theta must have shape (..., 2); got {theta.shape}")
     loss = _TOY_BOWL * np.sum(theta**2, axis=-1)
@@ -915,14 +878,14 @@ def minimize_path(
     come from :func:`minibatch_indices` and the update from ``optimizer`` (:class:`SGD`, :class:`Adam`).
     Returns ``(path, losses)``: the n_steps + 1 iterates and the full-batch loss at each.
     """
-    theta = np.array(_as_float_array(theta0, "theta0"), ndmin=1)
+    theta = np.array(as_finite_array(theta0, "theta0"), ndmin=1)
     if theta.ndim != 1:
         raise ValueError(f"theta0 must be a vector; got shape {theta.shape}")
-    samples = _as_float_array(samples, "samples")
+    samples = as_finite_array(samples, "samples")
     if samples.ndim < 1 or samples.shape[0] < 1:
         raise ValueError(f"samples must be an array with one sample per row; got shape {samples.shape}")
     optimizer = _check_optimizer(optimizer)
-    n_steps = _as_count(n_steps, "n_steps", minimum=0)
+    n_steps = as_count(n_steps, "n_steps", minimum=0)
     batches = minibatch_indices(samples.shape[0], batch_size, seed)
     path = [theta.copy()]
     losses = [float(loss_and_grad(theta, samples)[0])]

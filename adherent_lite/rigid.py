@@ -34,6 +34,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from adherent_lite.checks import as_array, as_scalar
+
 ROTATION_TOL = 1e-6
 """Default tolerance on RᵀR = I (and on the last row of H) used by the validators."""
 
@@ -63,32 +65,6 @@ _SERIES_THRESHOLD = 1e-2  # below this rotation angle, use Taylor series for the
 # --------------------------------------------------------------------------------------------
 
 
-def _as_array(x, shape: tuple[int, ...], name: str) -> np.ndarray:
-    """Convert ``x`` to a float array of exactly ``shape``, rejecting NaN/inf."""
-    try:
-        arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as err:
-        raise TypeError(f"{name} must be a numeric array of shape {shape}; got {type(x).__name__}") from err
-    if arr.shape != shape:
-        raise ValueError(f"{name} must have shape {shape}; got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite; got NaN or inf")
-    return arr
-
-
-def _as_scalar(x, name: str) -> float:
-    """Convert ``x`` to a finite float, rejecting arrays, NaN and inf."""
-    try:
-        arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as err:
-        raise TypeError(f"{name} must be a real number; got {type(x).__name__}") from err
-    if arr.shape != ():
-        raise ValueError(f"{name} must be a scalar; got shape {arr.shape}")
-    if not np.isfinite(arr):
-        raise ValueError(f"{name} must be finite; got {float(arr)}")
-    return float(arr)
-
-
 def _as_points(points, name: str = "points") -> np.ndarray:
     """Convert to a finite float array of shape (3,) or (N, 3)."""
     try:
@@ -97,7 +73,7 @@ def _as_points(points, name: str = "points") -> np.ndarray:
         raise TypeError(f"{name} must be a numeric array of shape (3,) or (N, 3); got {type(points).__name__}") from err
     if pts.ndim not in (1, 2) or pts.shape[-1] != 3:
         raise ValueError(f"{name} must have shape (3,) or (N, 3); got {pts.shape}")
-    return _as_array(pts, pts.shape, name)
+    return as_array(pts, pts.shape, name)
 
 
 def _check_representation(representation, name: str) -> str:
@@ -118,7 +94,7 @@ def as_rotation(R, name: str = "R", tol: float = ROTATION_TOL) -> np.ndarray:
     ...
     ValueError: R must be a rotation matrix (R^T R = I within 1e-06, det = +1); got det = -1.0
     """
-    R = _as_array(R, (3, 3), name)
+    R = as_array(R, (3, 3), name)
     orth_err = np.max(np.abs(R.T @ R - np.eye(3)))
     det = float(np.linalg.det(R))
     if orth_err > tol or det <= 0:
@@ -139,7 +115,7 @@ def as_transform(H, name: str = "H", tol: float = ROTATION_TOL) -> np.ndarray:
     ...
     ValueError: H must be a homogeneous transform with last row [0, 0, 0, 1]; got [0. 0. 0. 0.]
     """
-    H = _as_array(H, (4, 4), name)
+    H = as_array(H, (4, 4), name)
     if np.max(np.abs(H[3] - np.array([0.0, 0.0, 0.0, 1.0]))) > tol:
         raise ValueError(f"{name} must be a homogeneous transform with last row [0, 0, 0, 1]; got {H[3]}")
     as_rotation(H[:3, :3], name=f"{name}[:3, :3]", tol=tol)
@@ -159,7 +135,7 @@ def as_transform_derivative(H_dot, H, name: str = "H_dot", tol: float = DERIVATI
     ValueError: H_dot must be tangent to SE(3) at H: R^T R_dot must be skew-symmetric within 1e-06; got max |S + S^T| = 2
     """
     H = as_transform(H)
-    H_dot = _as_array(H_dot, (4, 4), name)
+    H_dot = as_array(H_dot, (4, 4), name)
     scale = max(1.0, float(np.max(np.abs(H_dot))))
     if np.max(np.abs(H_dot[3])) > tol * scale:
         raise ValueError(f"{name} must have a zero last row (derivative of [0, 0, 0, 1]); got {H_dot[3]}")
@@ -244,7 +220,7 @@ def exp_so3(omega) -> np.ndarray:
     >>> np.round(exp_so3([0.0, 0.0, np.pi / 2]) @ [1.0, 0.0, 0.0], 12)
     array([0., 1., 0.])
     """
-    omega = _as_array(omega, (3,), "omega")
+    omega = as_array(omega, (3,), "omega")
     a, b = _so3_coefficients(float(np.linalg.norm(omega)))
     W = hat(omega)
     return np.eye(3) + a * W + b * (W @ W)
@@ -287,7 +263,7 @@ def exp_se3(xi) -> np.ndarray:
     >>> exp_se3([1.0, 2.0, 3.0, 0.0, 0.0, 0.0])[:3, 3]
     array([1., 2., 3.])
     """
-    xi = _as_array(xi, (6,), "xi")
+    xi = as_array(xi, (6,), "xi")
     v, omega = xi[:3], xi[3:]
     theta = float(np.linalg.norm(omega))
     a, b = _so3_coefficients(theta)
@@ -339,8 +315,8 @@ def rodrigues(axis, angle, tol: float = ROTATION_TOL) -> np.ndarray:
            [ 1.,  0.,  0.],
            [ 0.,  0.,  1.]])
     """
-    axis = _as_array(axis, (3,), "axis")
-    angle = _as_scalar(angle, "angle")
+    axis = as_array(axis, (3,), "axis")
+    angle = as_scalar(angle, "angle")
     norm = float(np.linalg.norm(axis))
     if abs(norm - 1.0) > tol:
         raise ValueError(f"axis must be a unit vector (|axis| = 1 within {tol:g}); got |axis| = {norm:.6g}")
@@ -361,7 +337,7 @@ def transform(R, p) -> np.ndarray:
     """
     H = np.eye(4)
     H[:3, :3] = as_rotation(R)
-    H[:3, 3] = _as_array(p, (3,), "p")
+    H[:3, 3] = as_array(p, (3,), "p")
     return H
 
 
@@ -512,7 +488,7 @@ def convert_velocity(v, H, from_: str = "left", to: str = "mixed") -> np.ndarray
     >>> convert_velocity([0.0, 0.0, 0.0, 0.0, 0.0, 1.0], H, from_="mixed", to="right")
     array([ 0., -1.,  0.,  0.,  0.,  1.])
     """
-    v = _as_array(v, (6,), "v")
+    v = as_array(v, (6,), "v")
     return velocity_representation_transform(H, from_, to) @ v
 
 
@@ -527,7 +503,7 @@ def convert_wrench(f, H, from_: str = "left", to: str = "mixed") -> np.ndarray:
     >>> convert_wrench([0.0, 1.0, 0.0, 0.0, 0.0, 0.0], H, from_="mixed", to="right")
     array([0., 1., 0., 0., 0., 1.])
     """
-    f = _as_array(f, (6,), "f")
+    f = as_array(f, (6,), "f")
     return wrench_representation_transform(H, from_, to) @ f
 
 
@@ -600,7 +576,7 @@ def transform_derivative(H, v, representation: str = "mixed") -> np.ndarray:
     array([1., 0., 0.])
     """
     H = as_transform(H)
-    v = _as_array(v, (6,), "v")
+    v = as_array(v, (6,), "v")
     representation = _check_representation(representation, "representation")
     if representation == "left":
         return H @ hat(v)

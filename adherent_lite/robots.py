@@ -28,7 +28,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from adherent_lite import rigid
+from adherent_lite import checks, rigid
 from adherent_lite.budget import cache_dir
 from adherent_lite.urdf import pybullet_ready_urdf
 
@@ -174,7 +174,7 @@ class ICub:
     # --- configurations ----------------------------------------------------------------------
     def check_joints(self, s, name: str = "s") -> np.ndarray:
         """Validate a joint vector of shape (32,) in ``joint_names`` order."""
-        return rigid._as_array(s, (self.n_joints,), name)
+        return checks.as_array(s, (self.n_joints,), name)
 
     def neutral_joints(self) -> np.ndarray:
         """All joints at zero (iCub's zero pose: straight legs, arms down)."""
@@ -199,7 +199,7 @@ class ICub:
         [ᴮv_{I,B}; ᴮω_{I,B}] of Eq. (1.2.15); the mixed one has ᴵȯ_B and ᴵω_{I,B}.
         """
         H_base = rigid.as_transform(H_base, "H_base")
-        nu = rigid._as_array(nu_mixed, (6 + self.n_joints,), "nu_mixed")
+        nu = checks.as_array(nu_mixed, (6 + self.n_joints,), "nu_mixed")
         R = H_base[:3, :3]
         return np.concatenate([R.T @ nu[:3], R.T @ nu[3:6], nu[6:]])
 

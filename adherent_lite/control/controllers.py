@@ -33,6 +33,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from adherent_lite.checks import as_positive
+
 __all__ = ["DCMController", "ZMPCoMController"]
 
 
@@ -48,16 +50,6 @@ def _gain(value, name: str) -> np.ndarray:
     if not np.all(np.isfinite(g)):
         raise ValueError(f"{name} must be finite; got {value!r}")
     return g
-
-
-def _positive(value, name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as err:
-        raise TypeError(f"{name} must be a positive number; got {type(value).__name__}") from err
-    if not np.isfinite(v) or v <= 0:
-        raise ValueError(f"{name} must be a positive finite number; got {value!r}")
-    return v
 
 
 def _planar(x, name: str) -> np.ndarray:
@@ -88,8 +80,8 @@ class DCMController:
     """
 
     def __init__(self, omega, dt, *, kp=1.1, ki=0.0, check_gains=True):
-        self.omega = _positive(omega, "omega")
-        self.dt = _positive(dt, "dt")
+        self.omega = as_positive(omega, "omega")
+        self.dt = as_positive(dt, "dt")
         self.kp = _gain(kp, "kp")
         self.ki = _gain(ki, "ki")
         if check_gains:
@@ -154,8 +146,8 @@ class ZMPCoMController:
     """
 
     def __init__(self, omega, dt, *, k_com=4.0, k_zmp=1.0, check_gains=True):
-        self.omega = _positive(omega, "omega")
-        self.dt = _positive(dt, "dt")
+        self.omega = as_positive(omega, "omega")
+        self.dt = as_positive(dt, "dt")
         self.k_com = _gain(k_com, "k_com")
         self.k_zmp = _gain(k_zmp, "k_zmp")
         if check_gains and (np.any(self.k_zmp <= 0) or np.any(self.k_com <= self.k_zmp)):

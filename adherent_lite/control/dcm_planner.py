@@ -27,21 +27,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from adherent_lite.checks import as_positive, as_real
 from adherent_lite.control.footsteps import ContactSchedule, contact_schedule
 from adherent_lite.control.splines import cubic_hermite, eval_piecewise_cubic, piece_index
 from adherent_lite.lip import GRAVITY, omega_from_height
 
 __all__ = ["DCMPlan", "DCMTrajectory", "plan_dcm", "time_grid"]
-
-
-def _unit_interval(x, name: str) -> float:
-    try:
-        v = float(x)
-    except (TypeError, ValueError) as err:
-        raise TypeError(f"{name} must be a number in [0, 1]; got {type(x).__name__}") from err
-    if not 0.0 <= v <= 1.0:
-        raise ValueError(f"{name} must be in [0, 1]; got {x!r}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -71,12 +62,7 @@ class DCMTrajectory:
 
 def time_grid(t_start: float, t_end: float, dt) -> np.ndarray:
     """Uniform samples t_start, t_start + dt, ... up to t_end (included when it falls on the grid)."""
-    try:
-        dt = float(dt)
-    except (TypeError, ValueError) as err:
-        raise TypeError(f"dt must be a positive number; got {type(dt).__name__}") from err
-    if not np.isfinite(dt) or dt <= 0:
-        raise ValueError(f"dt must be a positive finite number; got {dt!r}")
+    dt = as_positive(dt, "dt")
     if not np.isfinite(t_end) or t_end <= t_start:
         raise ValueError(f"t_end must be finite and later than the plan start {t_start:g}; got {t_end!r}")
     n = int(np.floor((t_end - t_start) / dt + 1e-9)) + 1
@@ -106,20 +92,14 @@ class DCMPlan:
         schedule: ContactSchedule = contact_schedule(steps)
         self.schedule = schedule
         self.omega = w = omega_from_height(com_height, gravity)
-        self.alpha_last = alpha = _unit_interval(alpha_last, "alpha_last")
-        self.ds_split = beta = _unit_interval(ds_split, "ds_split")
+        self.alpha_last = alpha = as_real(alpha_last, "alpha_last", low=0, high=1)
+        self.ds_split = beta = as_real(ds_split, "ds_split", low=0, high=1)
         phases = schedule.phases
         ds, ss = phases[0::2], phases[1::2]
         M = len(ss)
         if final_ds_duration is None:
             final_ds_duration = ds[M - 1].duration
-        try:
-            t_final = float(final_ds_duration)
-        except (TypeError, ValueError) as err:
-            raise TypeError(f"final_ds_duration must be a positive number; got {type(final_ds_duration).__name__}") from err
-        if not np.isfinite(t_final) or t_final <= 0:
-            raise ValueError(f"final_ds_duration must be a positive finite number; got {final_ds_duration!r}")
-        self.final_ds_duration = t_final
+        self.final_ds_duration = t_final = as_positive(final_ds_duration, "final_ds_duration")
 
         start_mid, final_mid = schedule.midpoint(ds[0]), schedule.midpoint(ds[M])
         if initial_com is None:

@@ -20,6 +20,8 @@ from typing import Sequence
 
 import numpy as np
 
+from adherent_lite.checks import as_positive
+
 FEET = ("left", "right")
 
 __all__ = ["FEET", "Footstep", "Phase", "ContactSchedule", "contact_schedule", "straight_walk"]
@@ -216,9 +218,7 @@ def straight_walk(n_steps: int, *, step_length=0.1, step_width=0.16, ss_duration
         raise ValueError(f"n_steps must be a positive integer; got {n_steps!r}")
     if first_foot not in FEET:
         raise ValueError(f"first_foot must be one of {FEET}; got {first_foot!r}")
-    for name, v in (("ss_duration", ss_duration), ("ds_duration", ds_duration)):
-        if not (np.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a positive finite number; got {v!r}")
+    ss_duration, ds_duration = as_positive(ss_duration, "ss_duration"), as_positive(ds_duration, "ds_duration")
     t0_ds = ds_duration if initial_ds_duration is None else initial_ds_duration
     x0, y0 = (float(v) for v in start)
     half = 0.5 * float(step_width)

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from adherent_lite.checks import as_positive
 from adherent_lite.control.footsteps import FEET, contact_schedule
 from adherent_lite.control.splines import cubic_hermite, eval_piecewise_cubic
 
@@ -37,9 +38,7 @@ def time_law(tau, duration) -> tuple[np.ndarray, np.ndarray]:
     >>> s.tolist(), s_dot.tolist()
     ([0.0, 0.5, 1.0], [0.0, 1.5, 0.0])
     """
-    T = float(duration)
-    if not np.isfinite(T) or T <= 0:
-        raise ValueError(f"duration must be a positive finite number; got {duration!r}")
+    T = as_positive(duration, "duration")
     r = np.clip(np.asarray(tau, dtype=float) / T, 0.0, 1.0)
     return 3 * r**2 - 2 * r**3, (6 * r - 6 * r**2) / T
 

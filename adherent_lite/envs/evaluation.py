@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from adherent_lite.checks import as_count
 from adherent_lite.envs.push_recovery import PUSH_LINKS, Push, PushRecoveryEnv, sample_push_schedule
 
 
@@ -48,12 +49,6 @@ def _values(x, name: str, positive: bool = False) -> np.ndarray:
     if np.any(arr < 0) or (positive and np.any(arr <= 0)):
         raise ValueError(f"{name} must be {'> 0' if positive else '>= 0'}; got {arr.tolist()}")
     return arr
-
-
-def _count(x, name: str) -> int:
-    if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < 1:
-        raise ValueError(f"{name} must be an integer >= 1; got {x!r}")
-    return int(x)
 
 
 def _trial_seeds(seed, trials: int) -> list[int]:
@@ -121,7 +116,7 @@ def evaluate_planar_pushes(policy, magnitudes=tuple(range(50, 701, 25)), directi
     :class:`PushRecoveryEnv` options (e.g. ``solver_iterations``).
     """
     mags = _values(magnitudes, "magnitudes")
-    directions, trials = _count(directions, "directions"), _count(trials, "trials")
+    directions, trials = as_count(directions, "directions"), as_count(trials, "trials")
     if not (np.isfinite(push_time) and np.isfinite(check_time) and 0 <= push_time < check_time):
         raise ValueError(f"need 0 <= push_time < check_time; got {push_time}, {check_time}")
     angles = 2.0 * np.pi * np.arange(directions) / directions
@@ -191,7 +186,7 @@ def evaluate_random_pushes(policy, magnitudes=(100, 150, 200, 250, 300), duratio
     """
     mags = _values(magnitudes, "magnitudes")
     durs = _values(durations, "durations", positive=True)
-    trials = _count(trials, "trials")
+    trials = as_count(trials, "trials")
     link_name = PUSH_LINKS.get(link, link)
     if mean_interval < durs.max():
         raise ValueError(f"mean_interval ({mean_interval}) must be >= the longest duration ({durs.max()})")
@@ -277,7 +272,7 @@ def evaluate_thrown_sphere(policy, directions: int = 8, mass: float = 4.0, speed
     forward, i.e. hitting its back). The sphere is removed ``lifetime`` s after the throw so it does
     not lie under the feet. Success: standing at ``check_time``.
     """
-    directions, trials = _count(directions, "directions"), _count(trials, "trials")
+    directions, trials = as_count(directions, "directions"), as_count(trials, "trials")
     if not 0 <= throw_time < check_time:
         raise ValueError(f"need 0 <= throw_time < check_time; got {throw_time}, {check_time}")
     angles = 2.0 * np.pi * np.arange(directions) / directions

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from adherent_lite.rigid import _as_array
+from adherent_lite.checks import as_array
 
 N_CONTROLLED = 23
 BASE_HEIGHT_RANGE = 0.78  # m, Table 4.1
@@ -93,11 +93,11 @@ def normalize_observation(joint_positions, joint_velocities, base_height, roll_p
     (0.0, [1.0, 1.0, 0.0, 0.0])
     """
     n = N_CONTROLLED
-    args = (_as_array(joint_positions, (n,), "joint_positions"), _as_array(joint_velocities, (n,), "joint_velocities"),
-            _as_array(base_height, (), "base_height"), _as_array(roll_pitch, (2,), "roll_pitch"),
-            _as_array(contacts, (2,), "contacts"), _as_array(cop_forces, (2,), "cop_forces"),
-            _as_array(feet_positions, (2, 3), "feet_positions"), _as_array(com_velocity, (3,), "com_velocity"),
-            _as_array(lower_limits, (n,), "lower_limits"), _as_array(upper_limits, (n,), "upper_limits"))
+    args = (as_array(joint_positions, (n,), "joint_positions"), as_array(joint_velocities, (n,), "joint_velocities"),
+            as_array(base_height, (), "base_height"), as_array(roll_pitch, (2,), "roll_pitch"),
+            as_array(contacts, (2,), "contacts"), as_array(cop_forces, (2,), "cop_forces"),
+            as_array(feet_positions, (2, 3), "feet_positions"), as_array(com_velocity, (3,), "com_velocity"),
+            as_array(lower_limits, (n,), "lower_limits"), as_array(upper_limits, (n,), "upper_limits"))
     if np.any(args[-1] <= args[-2]):
         raise ValueError("upper_limits must be strictly greater than lower_limits")
     return _normalize(*args)

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from adherent_lite.checks import as_count
 from adherent_lite.envs.evaluation import _as_policy
 from adherent_lite.envs.push_recovery import Push, PushRecoveryEnv
 
@@ -46,8 +47,7 @@ class EpisodeRecording:
         from adherent_lite.robots import icub
         from adherent_lite.viz import robot_animation
 
-        if isinstance(stride, bool) or not isinstance(stride, (int, np.integer)) or stride < 1:
-            raise ValueError(f"stride must be an integer >= 1; got {stride!r}")
+        stride = as_count(stride, "stride")
         robot = robot or icub()
         idx = np.arange(0, len(self.times), stride)
         if len(idx) < 2:

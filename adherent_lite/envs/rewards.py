@@ -47,7 +47,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from adherent_lite import lip
-from adherent_lite.rigid import _as_array, _as_scalar
+from adherent_lite.checks import as_array, as_scalar
 
 DEFAULT_EPSILON = 0.01
 """Kernel value at the cutoff distance (Eq. 4.1.8); not printed in the thesis (see module notes)."""
@@ -106,8 +106,8 @@ def rbf_bandwidth(cutoff, epsilon=DEFAULT_EPSILON) -> float:
     >>> round(rbf_bandwidth(1.0, 0.01), 4)
     4.6052
     """
-    cutoff = _as_scalar(cutoff, "cutoff")
-    epsilon = _as_scalar(epsilon, "epsilon")
+    cutoff = as_scalar(cutoff, "cutoff")
+    epsilon = as_scalar(epsilon, "epsilon")
     if cutoff <= 0:
         raise ValueError(f"cutoff must be > 0; got {cutoff}")
     if not 0.0 < epsilon < 1.0:
@@ -230,7 +230,7 @@ def support_polygon_check(points, com_xy, margin=SUPPORT_POLYGON_MARGIN) -> tupl
     >>> support_polygon_check([[0, 0], [0.2, 0], [0.2, 0.2], [0, 0.2]], [0.1, 0.1])
     (True, array([0.1, 0.1]))
     """
-    com_xy = _as_array(com_xy, (2,), "com_xy")
+    com_xy = as_array(com_xy, (2,), "com_xy")
     pts = np.asarray(points, dtype=float)
     if pts.size == 0:
         return False, None
@@ -262,15 +262,15 @@ def check_measurements(m: RewardMeasurements) -> RewardMeasurements:
             raise TypeError(f"{name} must be a numeric array") from err
         if shape is None and arr.ndim != 1:
             raise ValueError(f"{name} must be a vector; got shape {arr.shape}")
-        values[name] = _as_array(arr, shape or arr.shape, name)
+        values[name] = as_array(arr, shape or arr.shape, name)
     if values["joint_positions"].shape != values["postural"].shape:
         raise ValueError(f"joint_positions {values['joint_positions'].shape} and postural "
                          f"{values['postural'].shape} must have the same shape")
     for name in ("force_left", "force_right", "foot_up_left", "foot_up_right"):
-        values[name] = _as_scalar(getattr(m, name), name)
+        values[name] = as_scalar(getattr(m, name), name)
     for name, touching in (("cop_left", m.contact_left), ("cop_right", m.contact_right)):
         cop = np.asarray(getattr(m, name), dtype=float)
-        values[name] = _as_array(cop, (3,), name) if touching else cop
+        values[name] = as_array(cop, (3,), name) if touching else cop
     return dataclasses.replace(m, **values)
 
 
@@ -285,11 +285,11 @@ def push_recovery_reward(m: RewardMeasurements, mass: float, gravity: float = li
     """
     if validate:
         m = check_measurements(m)
-        mass, gravity = _as_scalar(mass, "mass"), _as_scalar(gravity, "gravity")
+        mass, gravity = as_scalar(mass, "mass"), as_scalar(gravity, "gravity")
         if mass <= 0 or gravity <= 0:
             raise ValueError(f"mass and gravity must be > 0; got {mass}, {gravity}")
         rbf_bandwidth(1.0, epsilon)  # validates epsilon
-        _as_scalar(margin, "margin")
+        as_scalar(margin, "margin")
     log_eps = np.log(epsilon)
     half_weight = 0.5 * mass * gravity
     ds = bool(m.contact_left and m.contact_right)

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from adherent_lite import rigid
+from adherent_lite import checks, rigid
 
 FEET = ("left", "right")
 
@@ -105,7 +105,7 @@ def feasible_base(robot, base_rotations, joint_positions, initial_xy=(0.0, 0.0),
     than ``switch_tolerance`` metres (this avoids chattering among the coplanar corners of a flat sole).
     """
     R, s = _check_inputs(robot, base_rotations, joint_positions)
-    initial_xy = rigid._as_array(initial_xy, (2,), "initial_xy")
+    initial_xy = checks.as_array(initial_xy, (2,), "initial_xy")
     if not (switch_tolerance >= 0 and np.isfinite(switch_tolerance)):
         raise ValueError(f"switch_tolerance must be finite and >= 0; got {switch_tolerance}")
     kin = SoleKinematics(robot)
@@ -146,7 +146,7 @@ def wbgr_base(robot, pelvis_positions, base_rotations, joint_positions, initial_
         raise ValueError(f"pelvis_positions must be finite with shape ({R.shape[0]}, 3); got {P.shape}")
     kin = SoleKinematics(robot)
     rel = np.array([kin.relative_vertices(R[k], s[k]) for k in range(R.shape[0])])
-    xy0 = P[0, :2] if initial_xy is None else rigid._as_array(initial_xy, (2,), "initial_xy")
+    xy0 = P[0, :2] if initial_xy is None else checks.as_array(initial_xy, (2,), "initial_xy")
     start = np.array([xy0[0], xy0[1], -rel[0, :, 2].min()])
     positions = P + (start - P[0])
     support = np.argmin(rel[:, :, 2], axis=1)

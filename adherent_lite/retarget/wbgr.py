@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from adherent_lite import rigid
+from adherent_lite import checks, rigid
 from adherent_lite.mocap.skeleton import WBGR_SEGMENTS, reference_orientations, require_segment_map
 
 CORRESPONDENCES = {
@@ -91,7 +91,7 @@ class Calibration:
         if missing:
             raise ValueError(f"human_reference lacks the WBGR segments {missing}")
         s_ref = robot_reference_joints(robot) if s_ref is None else robot.check_joints(s_ref, "s_ref")
-        H = rigid.transform(_rz(rigid._as_scalar(base_yaw, "base_yaw")), np.zeros(3))
+        H = rigid.transform(_rz(checks.as_scalar(base_yaw, "base_yaw")), np.zeros(3))
         data = robot.new_data()
         pin.framesForwardKinematics(robot.model, data, robot.q_pin(H, s_ref))
         human = np.array([rigid.as_rotation(human_reference[s], f"human_reference[{s!r}]", tol=1e-5)

@@ -27,7 +27,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from adherent_lite.rl._checks import as_count
+from adherent_lite.checks import as_count
 from adherent_lite.rl.ppo import PPO, PRESETS
 
 PENDULUM_ALGORITHMS = MappingProxyType({

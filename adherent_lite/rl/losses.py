@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from adherent_lite.rl._checks import as_count, as_real
+from adherent_lite.checks import as_count, as_real
 from adherent_lite.rl.policies import gaussian_log_prob
 
 CLIP_FORMS = ("min", "clamp")

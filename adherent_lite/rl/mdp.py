@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from adherent_lite.rl._checks import as_count, as_float_array, as_real, as_rng
+from adherent_lite.checks import as_count, as_finite_array, as_real, as_rng
 
 ACTION_NAMES = ("up", "right", "down", "left")
 """Actions of :func:`gridworld`, in order."""
@@ -55,13 +55,13 @@ class FiniteMDP:
     terminal: np.ndarray | None = None
 
     def __post_init__(self):
-        P = as_float_array(self.P, "P", ndim=(3,))
+        P = as_finite_array(self.P, "P", ndim=(3,))
         S, A, S2 = P.shape
         if S2 != S or S == 0 or A == 0:
             raise ValueError(f"P must have shape (S, A, S) with S, A >= 1; got {P.shape}")
         if np.any(P < 0) or not np.allclose(P.sum(axis=2), 1.0, atol=1e-9):
             raise ValueError("P must hold probabilities: P[s, a, :] >= 0 and summing to 1 for every (s, a)")
-        R = as_float_array(self.R, "R", ndim=(2, 3))
+        R = as_finite_array(self.R, "R", ndim=(2, 3))
         if R.shape == (S, A):
             R = np.repeat(R[:, :, None], S, axis=2)
         if R.shape != (S, A, S):
@@ -78,7 +78,7 @@ class FiniteMDP:
                 raise ValueError("every state is terminal; give at least one non-terminal state")
             rho0 = (~terminal) / (~terminal).sum()
         else:
-            rho0 = as_float_array(self.rho0, "rho0", ndim=(1,))
+            rho0 = as_finite_array(self.rho0, "rho0", ndim=(1,))
             if rho0.shape != (S,) or np.any(rho0 < 0) or not np.isclose(rho0.sum(), 1.0):
                 raise ValueError(f"rho0 must be a probability vector of length {S}")
         for name, value in (("P", P), ("R", R), ("gamma", gamma), ("rho0", rho0), ("terminal", terminal)):
@@ -104,7 +104,7 @@ def _check_mdp(mdp) -> FiniteMDP:
 
 
 def _check_policy(mdp: FiniteMDP, pi) -> np.ndarray:
-    pi = as_float_array(pi, "pi", ndim=(2,))
+    pi = as_finite_array(pi, "pi", ndim=(2,))
     if pi.shape != (mdp.n_states, mdp.n_actions):
         raise ValueError(f"pi must have shape (S, A) = {(mdp.n_states, mdp.n_actions)}; got {pi.shape}")
     if np.any(pi < 0) or not np.allclose(pi.sum(axis=1), 1.0, atol=1e-9):
@@ -120,7 +120,7 @@ def uniform_policy(mdp: FiniteMDP) -> np.ndarray:
 
 def greedy_policy(Q) -> np.ndarray:
     """The deterministic policy picking argmax_a Q(s, a) (first action on ties), as one-hot rows (S, A)."""
-    Q = as_float_array(Q, "Q", ndim=(2,))
+    Q = as_finite_array(Q, "Q", ndim=(2,))
     pi = np.zeros_like(Q)
     pi[np.arange(Q.shape[0]), np.argmax(Q, axis=1)] = 1.0
     return pi
@@ -157,7 +157,7 @@ def policy_evaluation(mdp: FiniteMDP, pi) -> np.ndarray:
 def action_values(mdp: FiniteMDP, V) -> np.ndarray:
     """Q(s, a) = sum_s' P(s'|s, a) [R(s, a, s') + gamma V(s')] (Eqs. 2.2.20d and 2.2.22), shape (S, A)."""
     mdp = _check_mdp(mdp)
-    V = as_float_array(V, "V", ndim=(1,))
+    V = as_finite_array(V, "V", ndim=(1,))
     if V.shape != (mdp.n_states,):
         raise ValueError(f"V must have shape ({mdp.n_states},); got {V.shape}")
     return np.einsum("sat,sat->sa", mdp.P, mdp.R + mdp.gamma * V[None, None, :])
@@ -191,7 +191,7 @@ def value_iteration(mdp: FiniteMDP, tol: float = 1e-10, max_iter: int = 100_000,
     mdp = _check_mdp(mdp)
     tol = as_real(tol, "tol", 0.0, low_open=True)
     max_iter = as_count(max_iter, "max_iter")
-    V = np.zeros(mdp.n_states) if V0 is None else as_float_array(V0, "V0", ndim=(1,)).copy()
+    V = np.zeros(mdp.n_states) if V0 is None else as_finite_array(V0, "V0", ndim=(1,)).copy()
     if V.shape != (mdp.n_states,):
         raise ValueError(f"V0 must have shape ({mdp.n_states},); got {V.shape}")
     V[mdp.terminal] = 0.0

@@ -33,7 +33,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from adherent_lite.rl._checks import as_count, as_float_array, as_real
+from adherent_lite.checks import as_count, as_finite_array, as_real
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
 """Hidden-layer activations accepted by :func:`mlp` (Eqs. 2.1.3, 2.1.4 and the ELU of §5.4)."""
@@ -180,7 +180,7 @@ class RunningMeanStd:
         self.count = 0.0
 
     def update(self, x) -> None:
-        x = as_float_array(x, "x", ndim=(2,))
+        x = as_finite_array(x, "x", ndim=(2,))
         if x.shape[1] != self.dim:
             raise ValueError(f"x must have shape (N, {self.dim}); got {x.shape}")
         n = x.shape[0]

@@ -84,7 +84,7 @@ import numpy as np
 import torch
 
 from adherent_lite.rl import losses
-from adherent_lite.rl._checks import as_count, as_real
+from adherent_lite.checks import as_count, as_real
 from adherent_lite.rl.policies import (
     ACTION_MODES, ACTIVATIONS, GaussianPolicy, RunningMeanStd, ValueNet, check_sizes, gaussian_log_prob, to_env_action,
 )

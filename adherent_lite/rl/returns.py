@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from adherent_lite.rl._checks import as_flags, as_float_array, as_real
+from adherent_lite.checks import as_finite_array, as_flags, as_real
 
 
 def episode_return(rewards, gamma: float = 1.0) -> float:
@@ -40,7 +40,7 @@ def episode_return(rewards, gamma: float = 1.0) -> float:
     >>> episode_return([0.0, 0.0, 10.0], gamma=0.5)
     2.5
     """
-    r = as_float_array(rewards, "rewards", ndim=(1,))
+    r = as_finite_array(rewards, "rewards", ndim=(1,))
     g = as_real(gamma, "gamma", 0.0, 1.0)
     return float(np.sum(g ** np.arange(r.size) * r))
 
@@ -56,11 +56,11 @@ def returns_to_go(rewards, gamma: float = 1.0, bootstrap=0.0) -> np.ndarray:
     >>> returns_to_go([1.0, 2.0], gamma=1.0, bootstrap=10.0)
     array([13., 12.])
     """
-    r = as_float_array(rewards, "rewards", ndim=(1, 2))
+    r = as_finite_array(rewards, "rewards", ndim=(1, 2))
     g = as_real(gamma, "gamma", 0.0, 1.0)
     if r.shape[0] == 0:
         raise ValueError("rewards must hold at least one step; got an empty array")
-    nxt = np.broadcast_to(as_float_array(bootstrap, "bootstrap"), r.shape[1:]).astype(np.float64)
+    nxt = np.broadcast_to(as_finite_array(bootstrap, "bootstrap"), r.shape[1:]).astype(np.float64)
     out = np.empty_like(r)
     for t in range(r.shape[0] - 1, -1, -1):
         nxt = r[t] + g * nxt
@@ -107,18 +107,18 @@ def gae(rewards, values, last_value, terminated, truncated, gamma: float = 0.99,
     >>> adv  # the truncated last step bootstraps from last_value = 5
     array([2.75, 3.5 ])
     """
-    r = as_float_array(rewards, "rewards", ndim=(1, 2))
+    r = as_finite_array(rewards, "rewards", ndim=(1, 2))
     if r.shape[0] == 0:
         raise ValueError("rewards must hold at least one step; got an empty array")
-    v = as_float_array(values, "values")
+    v = as_finite_array(values, "values")
     if v.shape != r.shape:
         raise ValueError(f"values must have the shape of rewards {r.shape}; got {v.shape}")
-    lv = as_float_array(last_value, "last_value")
+    lv = as_finite_array(last_value, "last_value")
     if lv.shape not in ((), r.shape[1:]):
         raise ValueError(f"last_value must be a scalar or have shape {r.shape[1:]}; got {lv.shape}")
     lv = np.broadcast_to(lv, r.shape[1:])
-    term = as_flags(terminated, "terminated", r.shape)
-    trunc = as_flags(truncated, "truncated", r.shape) & ~term
+    term = as_flags(terminated, "terminated", r.shape, like="rewards")
+    trunc = as_flags(truncated, "truncated", r.shape, like="rewards") & ~term
     g = as_real(gamma, "gamma", 0.0, 1.0)
     la = as_real(lam, "lam", 0.0, 1.0)
 
@@ -134,7 +134,7 @@ def gae(rewards, values, last_value, terminated, truncated, gamma: float = 0.99,
     else:
         if np.shape(final_values) != r.shape:
             raise ValueError(f"final_values must have the shape of rewards {r.shape}; got {np.shape(final_values)}")
-        fv = as_float_array(np.where(trunc, final_values, 0.0), "final_values (where truncated)")
+        fv = as_finite_array(np.where(trunc, final_values, 0.0), "final_values (where truncated)")
         nxt = np.where(trunc, fv, nxt)
 
     delta = r + g * np.where(term, 0.0, nxt) - v

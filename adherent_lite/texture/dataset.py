@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from adherent_lite.nn_scratch import _as_count, _rng
+from adherent_lite.checks import as_count, as_rng
 from adherent_lite.texture.layout import N_TAXELS, PalmLayout, check_images, frames_to_images, images_to_frames
 
 CLASSES = ("plain", "rough")
@@ -146,7 +146,7 @@ def split_by_contact(data: ContactDataset, test_fraction: float = 0.2, seed=0) -
         raise TypeError(f"data must be a ContactDataset; got {type(data).__name__}")
     if isinstance(test_fraction, bool) or not np.isscalar(test_fraction) or not 0 < float(test_fraction) < 1:
         raise ValueError(f"test_fraction must be a number in (0, 1); got {test_fraction!r}")
-    rng = _rng(seed)
+    rng = as_rng(seed)
     contacts, labels = data.contacts, data.contact_labels
     test = []
     for c in (0, 1):
@@ -177,7 +177,7 @@ def segment_contacts(frames, norm_threshold: float = 15.0, min_length: int = 15)
         raise ValueError("frames must be finite")
     if isinstance(norm_threshold, bool) or not np.isscalar(norm_threshold) or not float(norm_threshold) > 0:
         raise ValueError(f"norm_threshold must be a positive number; got {norm_threshold!r}")
-    min_length = _as_count(min_length, "min_length", minimum=0)
+    min_length = as_count(min_length, "min_length", minimum=0)
     on = np.linalg.norm(frames, axis=1) > norm_threshold
     edges = np.diff(np.concatenate([[0], on.astype(np.int8), [0]]))
     starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)

@@ -49,7 +49,7 @@ import numbers
 
 import numpy as np
 
-from adherent_lite.nn_scratch import _as_count, _as_positive, _rng
+from adherent_lite.checks import as_count, as_real, as_rng
 from adherent_lite.texture.dataset import ContactDataset
 from adherent_lite.texture.layout import PalmLayout, _check_layout, frames_to_images
 
@@ -181,11 +181,11 @@ def synthetic_contacts(
     consecutive and in temporal order. ``noise_std`` is the sensor noise in counts. Same seed,
     same dataset. See the module docstring for the contact model.
     """
-    n_per_class = _as_count(n_per_class, "n_per_class")
+    n_per_class = as_count(n_per_class, "n_per_class")
     lo, hi = _check_frames_range(frames_per_contact)
-    noise_std = _as_positive(noise_std, "noise_std", allow_zero=True)
+    noise_std = as_real(noise_std, "noise_std", low=0)
     layout = _check_layout(layout)
-    rng = _rng(seed)
+    rng = as_rng(seed)
     positions = layout.positions_mm
     labels_per_contact = rng.permutation(np.repeat([0, 1], n_per_class))
     frames, labels, ids = [], [], []

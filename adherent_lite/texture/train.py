@@ -32,7 +32,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from adherent_lite.nn_scratch import _as_count, _as_positive, minibatch_indices
+from adherent_lite.checks import as_count, as_real
+from adherent_lite.nn_scratch import minibatch_indices
 from adherent_lite.texture.dataset import ContactDataset, split_by_contact
 from adherent_lite.texture.layout import check_images
 from adherent_lite.texture.model import TextureNet
@@ -121,10 +122,10 @@ def train_classifier(
     data = _check_data(data)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise TypeError(f"seed must be a non-negative integer; got {seed!r}")
-    epochs = _as_count(epochs, "epochs")
-    batch_size = _as_count(batch_size, "batch_size", minimum=2)
-    lr = _as_positive(lr, "lr")
-    val_fraction = _as_positive(val_fraction, "val_fraction", allow_zero=True)
+    epochs = as_count(epochs, "epochs")
+    batch_size = as_count(batch_size, "batch_size", minimum=2)
+    lr = as_real(lr, "lr", low=0, low_open=True)
+    val_fraction = as_real(val_fraction, "val_fraction", low=0)
     if val_fraction >= 1:
         raise ValueError(f"val_fraction must be in [0, 1); got {val_fraction}")
     if val_fraction > 0:
@@ -274,7 +275,7 @@ def inference_time_per_image(model: TextureNet, images, max_images: int = 500) -
     under the one-thread setting used for training, and returns the median.
     """
     model = _check_model(model)
-    images = check_images(images, "images")[: _as_count(max_images, "max_images")]
+    images = check_images(images, "images")[: as_count(max_images, "max_images")]
     x = torch.from_numpy(images.astype(np.float32))
     was_training = model.training
     model.eval()
