@@ -13,6 +13,7 @@ pinocchio are imported only when an environment is built)::
 * :mod:`adherent_lite.envs.policies` — the policy interface and the shipped-policy loader.
 * :mod:`adherent_lite.envs.recording` — episodes as meshcat static-HTML animations.
 * :mod:`adherent_lite.envs.training` — PPO training with the Table 4.3 preset (logs, checkpoints, resume).
+* :mod:`adherent_lite.envs.plots` — learning curves, reward components, success maps (Figs. 4.2-4.6).
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ _EXPORTS = {
     "load_pretrained_push_policy": "policies", "ZeroPolicy": "policies", "PushPolicy": "policies",
     "save_push_policy": "policies", "export_ppo": "policies", "load_push_policy": "policies",
     "record_episode": "recording", "EpisodeRecording": "recording",
-    "train_push_recovery": "training",
+    "train_push_recovery": "training", "export_checkpoint": "training",
 }
 
 __all__ = ["ENV_ID", *_EXPORTS]

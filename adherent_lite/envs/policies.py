@@ -6,7 +6,8 @@ rad/s. ``adherent_lite.rl.PPO`` qualifies, and so do :class:`PushPolicy` (a trai
 from disk) and :class:`ZeroPolicy` (keep every reference still: the bare PD, the baseline of the
 evaluation plots).
 
-**Files** (written by :func:`save_push_policy`, read by :func:`load_pretrained_push_policy`)::
+**Files** (written by :func:`save_push_policy`, read by :func:`load_pretrained_push_policy`, which
+looks in ``data/push_recovery/`` by default)::
 
     push_recovery_policy.pt         torch.save of {"format": "adherent_lite.envs.push_policy/1",
                                     "obs_dim", "act_dim", "hidden", "activation", "action_mode",
@@ -32,9 +33,11 @@ from adherent_lite.budget import data_path
 from adherent_lite.envs.observation import N_CONTROLLED, OBSERVATION_SIZE
 
 POLICY_FILE = "push_recovery_policy.pt"
+DATA_DIR = "push_recovery"
+"""Folder of ``data/`` holding the shipped policy, its learning curves and checkpoint."""
 OBS_STATS_SUFFIX = "_obs.npz"
 FORMAT = "adherent_lite.envs.push_policy/1"
-TRAIN_COMMAND = "adherent-lite train-push --out data/"
+TRAIN_COMMAND = "adherent-lite train-push --out data/push_recovery"
 
 
 def _check_obs(obs, dim: int = OBSERVATION_SIZE) -> tuple[np.ndarray, bool]:
@@ -189,12 +192,12 @@ def load_push_policy(path) -> PushPolicy:
 
 
 def load_pretrained_push_policy(path=None) -> PushPolicy:
-    """The push-recovery policy shipped in ``data/`` (or the file at ``path``).
+    """The push-recovery policy shipped in ``data/push_recovery/`` (or the file at ``path``).
 
     Raises FileNotFoundError, naming the training command, when no trained policy is present.
     """
     if path is None:
-        path = data_path(POLICY_FILE, must_exist=False)
+        path = data_path(DATA_DIR, POLICY_FILE, must_exist=False)
         if not path.exists():
             raise FileNotFoundError(
                 f"no trained push-recovery policy at {path}. Train one with `{TRAIN_COMMAND}` "

@@ -16,6 +16,10 @@ the thesis used 32 workers). It writes into ``out_dir``:
 * ``train_info.json`` — steps, wall time, seed, settings.
 
 The thesis trained 20 million agent steps per run (about two days on 32 workers).
+
+:func:`export_checkpoint` turns a (possibly still growing) run's ``checkpoint.pt`` into the same set
+of files without building any environment, e.g. to ship a partially trained policy in
+``data/push_recovery/`` (the folder :func:`~adherent_lite.envs.load_pretrained_push_policy` reads).
 """
 
 from __future__ import annotations
@@ -25,8 +29,9 @@ import json
 import os
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
-from adherent_lite.envs.policies import POLICY_FILE, export_ppo
+from adherent_lite.envs.policies import POLICY_FILE, export_ppo, load_push_policy, save_push_policy
 from adherent_lite.envs.push_recovery import PushRecoveryEnv
 
 CHECKPOINT_FILE = "checkpoint.pt"
@@ -80,3 +85,55 @@ def train_push_recovery(out_dir, total_timesteps: int = 20_000_000, n_envs: int 
     export_ppo(ppo, out / POLICY_FILE, metadata={k: info[k] for k in ("total_timesteps", "seed", "n_envs")})
     (out / INFO_FILE).write_text(json.dumps(info, indent=2, default=str))
     return ppo
+
+
+def export_checkpoint(checkpoint_path, out_dir, env_kwargs: dict | None = None) -> dict:
+    """Write a PPO ``checkpoint.pt`` as a shippable set of files in ``out_dir``; returns the train info.
+
+    Reads the checkpoint's bytes once (a running trainer replaces the file atomically, so this is a
+    consistent snapshot) and writes ``checkpoint.pt`` (that copy, to resume from), the actor as
+    ``push_recovery_policy.pt`` (+ ``push_recovery_policy_obs.npz`` with observation normalization),
+    ``progress.csv`` (the checkpoint's own training log, so curves and policy match) and
+    ``train_info.json`` (steps, iterations, summed iteration wall time, seed, settings). No
+    environment is built. ``env_kwargs`` (not stored in checkpoints) is recorded in the info as given.
+    """
+    import torch
+
+    from adherent_lite.rl import PPO
+    from adherent_lite.rl.policies import RunningMeanStd
+
+    src = Path(checkpoint_path)
+    if not src.is_file():
+        raise FileNotFoundError(f"checkpoint {src} does not exist")
+    if env_kwargs is not None and not isinstance(env_kwargs, dict):
+        raise TypeError(f"env_kwargs must be a dict or None; got {type(env_kwargs).__name__}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    ckpt = out / CHECKPOINT_FILE
+    data = src.read_bytes()
+    if src.resolve() != ckpt.resolve():
+        tmp = ckpt.with_name(ckpt.name + ".tmp")
+        tmp.write_bytes(data)
+        os.replace(tmp, ckpt)
+    policy = load_push_policy(ckpt)  # raises ValueError for a file that is not a PPO checkpoint
+    state = torch.load(ckpt, map_location="cpu", weights_only=True)
+    if state.get("format") != "adherent_lite.rl.PPO/1":
+        raise ValueError(f"{src} is a push-policy file, not a PPO checkpoint")
+    rms = None
+    if state["obs_rms"] is not None:
+        rms = RunningMeanStd(int(state["obs_dim"]))
+        rms.load_state_dict(state["obs_rms"])
+    history = list(state["history"])
+    config = state["config"]
+    info = {"total_timesteps": int(state["num_timesteps"]), "iterations": int(state["iteration"]),
+            "wall_time_s": float(history[-1]["time_s"]) if history else 0.0, "seed": state["seed"],
+            "n_envs": int(config["n_envs"]), "env_kwargs": env_kwargs or {},
+            "ppo_config": {k: v for k, v in config.items() if isinstance(v, (int, float, str, bool, type(None)))},
+            "exported_from": str(src)}
+    save_push_policy(out / POLICY_FILE, policy.actor, state["action_low"].numpy(), state["action_high"].numpy(),
+                     config["action_mode"], rms,
+                     metadata={k: info[k] for k in ("total_timesteps", "seed", "n_envs")})
+    PPO.write_csv(SimpleNamespace(history=history), out / LOG_FILE)  # the trainer's CSV writer, on the saved log
+    (out / INFO_FILE).write_text(json.dumps(info, indent=2, default=str))
+    return info
+

@@ -1,0 +1,149 @@
+"""Plots of push-recovery training logs and evaluations (thesis Figs. 4.2, 4.3, 4.5 and 4.6 analogues).
+
+* :func:`read_progress` — a training ``progress.csv`` (written by :meth:`adherent_lite.rl.PPO.learn`)
+  as numeric columns;
+* :func:`reward_components_per_step` — the per-step mean of each weighted reward term, the quantity
+  of Fig. 4.3 (it tops out at the term's weight of Table 4.2);
+* :func:`plot_learning_curves` (Fig. 4.2), :func:`plot_reward_components` (Fig. 4.3),
+  :func:`plot_success_map` (Fig. 4.5) and :func:`plot_consecutive_pushes` (Fig. 4.6), each drawing on
+  given matplotlib axes (or new ones) and returning them.
+
+>>> import io
+>>> p = read_progress(io.StringIO("timesteps,ep_length_mean,reward_terms/postural\\n10,5,20\\n20,4,\\n"))
+>>> p["timesteps"].tolist(), reward_components_per_step(p)["postural"].tolist()
+([10.0, 20.0], [4.0, nan])
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+
+import numpy as np
+
+from adherent_lite.envs.push_recovery import AGENT_DT
+from adherent_lite.envs.rewards import TABLE_4_2, TERM_NAMES
+
+TERM_PREFIX = "reward_terms/"
+
+
+def read_progress(source) -> dict[str, np.ndarray]:
+    """Columns of a training CSV (a path or a text stream) as float arrays; empty cells become NaN.
+
+    Raises FileNotFoundError for a missing file and ValueError for a CSV without rows or without
+    the ``timesteps`` column.
+    """
+    if isinstance(source, (str, Path)):
+        path = Path(source)
+        if not path.is_file():
+            raise FileNotFoundError(f"progress file {path} does not exist")
+        text = path.read_text()
+    elif isinstance(source, io.TextIOBase):
+        text = source.read()
+    else:
+        raise TypeError(f"source must be a path or a text stream; got {type(source).__name__}")
+    rows = list(csv.DictReader(io.StringIO(text)))
+    if not rows:
+        raise ValueError("progress CSV has no data rows")
+    if "timesteps" not in rows[0]:
+        raise ValueError(f"progress CSV needs a 'timesteps' column; got {list(rows[0])}")
+
+    def number(x):
+        try:
+            return float(x)
+        except (TypeError, ValueError):
+            return np.nan
+
+    return {name: np.array([number(r.get(name)) for r in rows]) for name in rows[0] if name is not None}
+
+
+def reward_components_per_step(progress: dict) -> dict[str, np.ndarray]:
+    """Per-step mean of each weighted reward term: ``reward_terms/<name>`` / ``ep_length_mean``.
+
+    The CSV logs per-episode *sums* averaged over recent episodes; dividing by the mean episode length
+    (agent steps) gives the per-step average that Fig. 4.3 plots (a ratio of means, close to the mean
+    of the per-episode ratios when episode lengths vary little within the logging window).
+    """
+    if "ep_length_mean" not in progress:
+        raise ValueError("progress needs an 'ep_length_mean' column")
+    length = np.asarray(progress["ep_length_mean"], dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return {name[len(TERM_PREFIX):]: np.asarray(col, dtype=float) / length
+                for name, col in progress.items() if name.startswith(TERM_PREFIX)}
+
+
+def _axes(ax, n: int = 1, ncols: int = 1, size=(4.0, 3.0)):
+    import matplotlib.pyplot as plt
+
+    if ax is not None:
+        return ax
+    nrows = -(-n // ncols)
+    _, axes = plt.subplots(nrows, ncols, figsize=(size[0] * ncols, size[1] * nrows), squeeze=False)
+    return axes.ravel()[0] if n == 1 else axes.ravel()
+
+
+def plot_learning_curves(progress: dict, axes=None, label: str | None = None):
+    """Fig. 4.2 analogue: mean episode return (left) and duration in seconds (right) vs agent steps."""
+    for name in ("timesteps", "ep_return_mean", "ep_length_mean"):
+        if name not in progress:
+            raise ValueError(f"progress needs a {name!r} column")
+    axes = _axes(axes, 2, 2)
+    steps = progress["timesteps"]
+    axes[0].plot(steps, progress["ep_return_mean"], label=label)
+    axes[0].set(xlabel="agent steps", ylabel="mean episode return")
+    axes[0].set_title("episode reward (cf. Fig. 4.2 left)", fontsize=9)
+    axes[1].plot(steps, progress["ep_length_mean"] * AGENT_DT, label=label)
+    axes[1].set(xlabel="agent steps", ylabel="mean episode duration (s)")
+    axes[1].set_title("episode duration (cf. Fig. 4.2 right, limit 150 s)", fontsize=9)
+    return axes
+
+
+def plot_reward_components(progress: dict, axes=None):
+    """Fig. 4.3 analogue: per-step weighted value of the 12 terms vs agent steps, weight dashed."""
+    per_step = reward_components_per_step(progress)
+    missing = [n for n in TERM_NAMES if n not in per_step]
+    if missing:
+        raise ValueError(f"progress lacks the reward terms {missing}")
+    axes = _axes(axes, len(TABLE_4_2), 4, size=(3.2, 2.3))
+    if len(axes) < len(TABLE_4_2):
+        raise ValueError(f"need {len(TABLE_4_2)} axes; got {len(axes)}")
+    for ax, term in zip(axes, TABLE_4_2):
+        ax.plot(progress["timesteps"], per_step[term.name])
+        ax.axhline(max(term.weight, 0.0), color="k", ls="--", lw=0.8)
+        ax.set_title(f"{term.name} ({term.category}, w={term.weight:g})", fontsize=8)
+        ax.tick_params(labelsize=7)
+    return axes
+
+
+def plot_success_map(result, ax=None, title: str | None = None):
+    """Fig. 4.5 analogue: success rate per push magnitude (rows) and direction (columns, 0 = forward)."""
+    rate = np.asarray(result.success_rate, dtype=float)
+    mags, angles = np.asarray(result.magnitudes), np.asarray(result.angles)
+    if rate.shape != (len(mags), len(angles)):
+        raise ValueError(f"success_rate shape {rate.shape} does not match magnitudes x angles")
+    ax = _axes(ax)
+    image = ax.imshow(rate, origin="lower", aspect="auto", vmin=0.0, vmax=1.0, cmap="RdYlGn")
+    ax.set_xticks(range(len(angles)), [f"{a:.2f}" for a in angles], fontsize=7, rotation=45)
+    ax.set_yticks(range(len(mags)), [f"{m:g}" for m in mags], fontsize=7)
+    ax.set(xlabel="push direction (rad, 0 = forward)", ylabel="push magnitude (N)")
+    ax.set_title(title or f"success rate, mu = {result.friction:g}", fontsize=9)
+    return ax, image
+
+
+def plot_consecutive_pushes(result, ax=None, title: str | None = None):
+    """Fig. 4.6 analogue: mean consecutive pushes withstood per magnitude (rows) and duration (columns)."""
+    mean = np.asarray(result.mean_consecutive, dtype=float)
+    mags, durs = np.asarray(result.magnitudes), np.asarray(result.durations)
+    if mean.shape != (len(mags), len(durs)):
+        raise ValueError(f"mean_consecutive shape {mean.shape} does not match magnitudes x durations")
+    ax = _axes(ax)
+    image = ax.imshow(mean, origin="lower", aspect="auto", vmin=0.0, cmap="viridis")
+    for i in range(len(mags)):
+        for j in range(len(durs)):
+            ax.text(j, i, f"{mean[i, j]:.1f}", ha="center", va="center", color="w", fontsize=8)
+    ax.set_xticks(range(len(durs)), [f"{d:g}" for d in durs])
+    ax.set_yticks(range(len(mags)), [f"{m:g}" for m in mags])
+    ax.set(xlabel="push duration (s)", ylabel="push magnitude (N)")
+    ax.set_title(title or f"pushes on {result.link}", fontsize=9)
+    return ax, image
