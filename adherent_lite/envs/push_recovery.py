@@ -99,8 +99,10 @@ the inverse free-floating mass matrix and D the total joint damping (Kd plus the
 that quantity peaks at 1.09 with these gains, 1.36 with Kd = 4 and 2.44 with Kd = 8 (where a
 dangling leg indeed runs away to PyBullet's 100 rad/s clamp in the first step). The stiffness term
 stays small (``dt^2 lambda_max(M^-1 Kp)`` < 0.1). Measured with these gains and zero actions: the
-nominal robot stands (20 s, base drift ~1 mm, tracking error ~0.013 rad) and 10 of 12 episodes with
-N(0, 2 deg) joint noise stand (9 of 12 with (300, 3)).
+nominal robot stands (20 s, base drift ~1 mm, tracking error ~0.013 rad); with N(0, 2 deg) joint
+noise, no pushes and no randomization, 4 of 6 seeds stand for 5 s (also with N(0, 90 deg/s) initial
+joint velocities; 2 of 6 when the feet also start 2 cm above the ground). The PD alone is a weak
+baseline: the thesis' full initial-state noise (10 deg, 90 deg/s) makes it fall within ~2 s.
 """
 
 _first, _second = operator.itemgetter(0), operator.itemgetter(1)
