@@ -22,3 +22,10 @@ def test_readme_states_the_two_commands():
     text = README.read_text()
     assert "pip install -r environment.txt -e . && jupyter lab book/" in text
     assert "\npytest\n" in text
+
+
+def test_readme_chapter_map_is_the_library_one():
+    """The README's chapter table is generated from adherent_lite.chapters (one source of truth)."""
+    from adherent_lite.chapters import chapter_table
+
+    assert chapter_table() in README.read_text()
