@@ -436,6 +436,14 @@ def _representation_frame(H: np.ndarray, representation: str) -> np.ndarray:
     return out
 
 
+def _representation_change(H, from_: str, to: str) -> np.ndarray:
+    """ᴳH_F between the frames F and G in which the ``from_`` and ``to`` representations express things."""
+    H = as_transform(H)
+    F = _representation_frame(H, _check_representation(from_, "from_"))
+    G = _representation_frame(H, _check_representation(to, "to"))
+    return inverse_transform(G) @ F
+
+
 def velocity_representation_transform(H, from_: str = "left", to: str = "mixed") -> np.ndarray:
     """6×6 matrix T with v_to = T v_from for the velocity of B relative to A, H = ᴬH_B.
 
@@ -450,12 +458,7 @@ def velocity_representation_transform(H, from_: str = "left", to: str = "mixed")
     >>> np.allclose(T[:3, 3:], 0.0) and np.allclose(T[:3, :3], H[:3, :3])
     True
     """
-    H = as_transform(H)
-    from_ = _check_representation(from_, "from_")
-    to = _check_representation(to, "to")
-    F = _representation_frame(H, from_)
-    G = _representation_frame(H, to)
-    return velocity_transform(inverse_transform(G) @ F)
+    return velocity_transform(_representation_change(H, from_, to))
 
 
 def wrench_representation_transform(H, from_: str = "left", to: str = "mixed") -> np.ndarray:
@@ -470,12 +473,7 @@ def wrench_representation_transform(H, from_: str = "left", to: str = "mixed") -
     >>> np.allclose(T, np.kron(np.eye(2), H[:3, :3]))
     True
     """
-    H = as_transform(H)
-    from_ = _check_representation(from_, "from_")
-    to = _check_representation(to, "to")
-    F = _representation_frame(H, from_)
-    G = _representation_frame(H, to)
-    return force_transform(inverse_transform(G) @ F)
+    return force_transform(_representation_change(H, from_, to))
 
 
 def convert_velocity(v, H, from_: str = "left", to: str = "mixed") -> np.ndarray:
