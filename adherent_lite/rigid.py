@@ -301,6 +301,34 @@ def log_se3(H) -> np.ndarray:
     return np.concatenate([v, omega])
 
 
+_AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
+
+
+def axis_rotation(axis: str, angle) -> np.ndarray:
+    """Elementary rotation(s) about a coordinate axis: R_x, R_y or R_z, for a scalar or an array of angles.
+
+    Returns shape ``np.shape(angle) + (3, 3)``; equals ``exp_so3(angle * e_axis)`` (Eq. 1.2.5 corrected)
+    for each angle. Peer: scipy ``Rotation.from_euler(axis, angle)``.
+
+    >>> np.allclose(axis_rotation("z", np.pi / 2) @ [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    True
+    >>> axis_rotation("y", np.zeros(4)).shape
+    (4, 3, 3)
+    """
+    if axis not in _AXIS_INDEX:
+        raise ValueError(f"axis must be 'x', 'y' or 'z'; got {axis!r}")
+    angle = np.asarray(angle, dtype=float)
+    if not np.all(np.isfinite(angle)):
+        raise ValueError("angle must be finite; got NaN or inf")
+    i = _AXIS_INDEX[axis]
+    j, k = (i + 1) % 3, (i + 2) % 3
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.zeros(angle.shape + (3, 3))
+    R[..., i, i] = 1.0
+    R[..., j, j], R[..., j, k], R[..., k, j], R[..., k, k] = c, -s, s, c
+    return R
+
+
 def rodrigues(axis, angle, tol: float = ROTATION_TOL) -> np.ndarray:
     """Rotation by ``angle`` (rad) about the unit vector ``axis``: I + sin s a^∧ + (1 − cos s) (a^∧)².
 

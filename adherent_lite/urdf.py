@@ -38,6 +38,8 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from adherent_lite.rigid import axis_rotation
+
 
 def _parse_robot(urdf_text: str):
     try:
@@ -50,11 +52,9 @@ def _parse_robot(urdf_text: str):
 
 
 def _rpy_matrix(rpy) -> np.ndarray:
+    """URDF fixed-axis roll-pitch-yaw: R = R_z(yaw) R_y(pitch) R_x(roll)."""
     r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
+    return axis_rotation("z", y) @ axis_rotation("y", p) @ axis_rotation("x", r)
 
 
 def _matrix_rpy(R) -> tuple[float, float, float]:

@@ -475,3 +475,16 @@ def test_H_dot_tolerance_is_adjustable():
     v = rigid.left_trivialized_velocity(GOOD_H, SLIGHTLY_OFF, tol=1e-3)
     assert_close(v, np.arange(6.0), atol=1e-3)
     rigid.as_transform_derivative(GOOD_H_DOT, GOOD_H)  # a true derivative passes the default
+
+
+@pytest.mark.parametrize("axis, e", [("x", [1.0, 0, 0]), ("y", [0, 1.0, 0]), ("z", [0, 0, 1.0])])
+def test_axis_rotation_matches_exp_so3_and_batches(axis, e):
+    angles = np.random.default_rng(3).uniform(-4, 4, size=(5, 2))
+    R = rigid.axis_rotation(axis, angles)
+    assert R.shape == (5, 2, 3, 3)
+    for idx in np.ndindex(angles.shape):
+        np.testing.assert_allclose(R[idx], rigid.exp_so3(angles[idx] * np.array(e)), atol=1e-14)
+    with pytest.raises(ValueError, match="axis must be"):
+        rigid.axis_rotation("w", 0.0)
+    with pytest.raises(ValueError, match="finite"):
+        rigid.axis_rotation(axis, np.nan)

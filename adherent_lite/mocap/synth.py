@@ -41,6 +41,7 @@ Everything is deterministic for a seed.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 from dataclasses import dataclass, field
@@ -48,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from adherent_lite import rigid
 from adherent_lite.mocap.motion import HumanMotion, chain_positions
 from adherent_lite.mocap.skeleton import SEGMENT_MAPS, SyntheticSkeleton
 
@@ -227,25 +229,8 @@ class SynthClip:
         return path
 
 
-def _rz(yaw: np.ndarray) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    R = np.zeros(np.shape(yaw) + (3, 3))
-    R[..., 0, 0], R[..., 0, 1], R[..., 1, 0], R[..., 1, 1], R[..., 2, 2] = c, -s, s, c, 1.0
-    return R
-
-
-def _ry(a: np.ndarray) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    R = np.zeros(np.shape(a) + (3, 3))
-    R[..., 0, 0], R[..., 0, 2], R[..., 2, 0], R[..., 2, 2], R[..., 1, 1] = c, s, -s, c, 1.0
-    return R
-
-
-def _rx(a: np.ndarray) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    R = np.zeros(np.shape(a) + (3, 3))
-    R[..., 1, 1], R[..., 1, 2], R[..., 2, 1], R[..., 2, 2], R[..., 0, 0] = c, -s, s, c, 1.0
-    return R
+# Elementary rotations (batched over angle arrays), R_z(yaw) @ R_y(pitch) @ R_x(roll) compose the segments.
+_rx, _ry, _rz = (functools.partial(rigid.axis_rotation, axis) for axis in "xyz")
 
 
 def _minjerk(tau: np.ndarray) -> np.ndarray:

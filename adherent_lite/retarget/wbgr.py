@@ -61,11 +61,6 @@ def robot_reference_joints(robot) -> np.ndarray:
     return robot.neutral_joints()
 
 
-def _rz(yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 @dataclass(frozen=True)
 class Calibration:
     """The constant rotations ᴴR_R^i of WBGR, one per correspondence, in ``WBGR_SEGMENTS`` order.
@@ -91,7 +86,7 @@ class Calibration:
         if missing:
             raise ValueError(f"human_reference lacks the WBGR segments {missing}")
         s_ref = robot_reference_joints(robot) if s_ref is None else robot.check_joints(s_ref, "s_ref")
-        H = rigid.transform(_rz(checks.as_scalar(base_yaw, "base_yaw")), np.zeros(3))
+        H = rigid.transform(rigid.axis_rotation("z", checks.as_scalar(base_yaw, "base_yaw")), np.zeros(3))
         data = robot.new_data()
         pin.framesForwardKinematics(robot.model, data, robot.q_pin(H, s_ref))
         human = np.array([rigid.as_rotation(human_reference[s], f"human_reference[{s!r}]", tol=1e-5)
