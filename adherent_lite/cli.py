@@ -43,8 +43,16 @@ def _scene(args) -> int:
 def _train_push(args) -> int:
     from adherent_lite.envs.training import train_push_recovery
 
+    overrides = {}
+    if args.normalize_obs:
+        overrides["normalize_obs"] = True
+    if args.log_std_init is not None:
+        overrides["log_std_init"] = args.log_std_init
+    if args.resume and overrides:
+        print("--normalize-obs and --log-std-init set up a new run; with --resume they are ignored", file=sys.stderr)
+        overrides = {}
     ppo = train_push_recovery(args.out, total_timesteps=args.steps, n_envs=args.envs, seed=args.seed,
-                              resume=args.resume)
+                              resume=args.resume, curriculum=args.curriculum or None, **overrides)
     print(f"trained {ppo.num_timesteps:,} agent steps; policy and logs in {args.out}")
     ppo.close()
     return 0
@@ -77,6 +85,11 @@ def main(argv=None) -> int:
     train.add_argument("--envs", type=int, default=None, help="parallel environments (default: CPU count)")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
+    train.add_argument("--curriculum", action="store_true",
+                       help="adaptive curriculum on initial-state noise and push magnitude (ours, not the thesis')")
+    train.add_argument("--normalize-obs", action="store_true", help="running mean/std observation normalization")
+    train.add_argument("--log-std-init", type=float, default=None,
+                       help="initial log std of the Gaussian policy (preset: 0, i.e. 1 rad/s)")
     train.set_defaults(func=_train_push)
     for name, (_, _, help_text) in DELEGATED.items():
         sub.add_parser(name, help=f"{help_text} (see adherent-lite {name} --help)", add_help=False)

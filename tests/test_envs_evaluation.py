@@ -155,3 +155,20 @@ def test_train_push_recovery_writes_logs_policy_and_resumes(tmp_path):
     np.testing.assert_allclose(load_push_policy(tmp_path / "push_recovery_policy.pt").predict(obs), ppo.predict(obs),
                                rtol=1e-5, atol=1e-6)
     ppo.close()
+
+
+def test_evaluate_standing_on_the_training_distribution():
+    from adherent_lite.envs import evaluate_standing
+
+    calm = dict(randomize=False, joint_position_std=0.0, joint_velocity_std=0.0, initial_clearance=0.0)
+    r = evaluate_standing(ZeroPolicy(), episodes=1, episode_length=1.0, env_kwargs=calm, progress=False)
+    assert r.success_rate == 1.0 and np.isnan(r.fall_times).all()
+    # The thesis' initial state (10 deg, 90 deg/s, raised base) topples the bare PD within ~2 s.
+    r = evaluate_standing(ZeroPolicy(), episodes=3, episode_length=4.0, seed=1, progress=False)
+    again = evaluate_standing(ZeroPolicy(), episodes=3, episode_length=4.0, seed=1, progress=False)
+    assert r.success_rate == 0.0 and np.all((r.fall_times > 0) & (r.fall_times < 4.0))
+    np.testing.assert_array_equal(r.fall_times, again.fall_times)
+    with pytest.raises(ValueError, match="episodes"):
+        evaluate_standing(ZeroPolicy(), episodes=0)
+    with pytest.raises(ValueError, match="episode_length"):
+        evaluate_standing(ZeroPolicy(), episode_length=-1.0)

@@ -13,6 +13,7 @@ pinocchio are imported only when an environment is built)::
 * :mod:`adherent_lite.envs.policies` — the policy interface and the shipped-policy loader.
 * :mod:`adherent_lite.envs.recording` — episodes as meshcat static-HTML animations.
 * :mod:`adherent_lite.envs.training` — PPO training with the Table 4.3 preset (logs, checkpoints, resume).
+* :mod:`adherent_lite.envs.curriculum` — an adaptive difficulty curriculum for training (ours).
 * :mod:`adherent_lite.envs.plots` — learning curves, reward components, success maps (Figs. 4.2-4.6).
 """
 
@@ -35,13 +36,14 @@ _EXPORTS = {
     "rbf_kernel": "rewards", "rbf_bandwidth": "rewards", "push_recovery_reward": "rewards",
     "TABLE_4_2": "rewards",
     "evaluate_planar_pushes": "evaluation", "evaluate_random_pushes": "evaluation",
-    "evaluate_thrown_sphere": "evaluation", "run_episode": "evaluation",
+    "evaluate_thrown_sphere": "evaluation", "evaluate_standing": "evaluation", "run_episode": "evaluation",
+    "StandingResult": "evaluation",
     "PlanarPushResult": "evaluation", "RandomPushResult": "evaluation", "ThrownSphereResult": "evaluation",
     "consecutive_withstood": "evaluation",
     "load_pretrained_push_policy": "policies", "ZeroPolicy": "policies", "PushPolicy": "policies",
     "save_push_policy": "policies", "export_ppo": "policies", "load_push_policy": "policies",
     "record_episode": "recording", "EpisodeRecording": "recording",
-    "train_push_recovery": "training", "export_checkpoint": "training",
+    "train_push_recovery": "training", "export_checkpoint": "training", "Curriculum": "curriculum",
 }
 
 __all__ = ["ENV_ID", *_EXPORTS]

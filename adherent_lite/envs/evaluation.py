@@ -8,6 +8,9 @@
 * :func:`evaluate_random_pushes` — sequences of random spherical pushes on the base, chest or elbow
   (Fig. 4.6): onsets ``mean_interval`` = 3 s apart on average, episodes of 60 s without domain
   randomization; the metric is the number of consecutive pushes withstood.
+* :func:`evaluate_standing` — the training distribution of §4.1.3 without pushes (initial joints
+  N(s_bar_0, 10 deg) and N(0, 90 deg/s), raised base, domain randomization): the fraction of
+  episodes in which the robot stands for the whole ``episode_length`` (150 s in training).
 * :func:`evaluate_thrown_sphere` — a 4 kg sphere thrown horizontally at 1.5 m/s at the robot
   (Fig. 4.4), from ``directions`` horizontal directions.
 
@@ -146,6 +149,46 @@ def evaluate_planar_pushes(policy, magnitudes=tuple(range(50, 701, 25)), directi
         env.close()
     return PlanarPushResult(mags, angles, success, fall_times, float(friction), float(duration), float(push_time),
                             float(check_time))
+
+
+@dataclass
+class StandingResult:
+    """Standing test data: per episode, did it stand for ``episode_length`` s, and when it fell."""
+
+    episode_length: float
+    success: np.ndarray  # (episodes,) bool
+    fall_times: np.ndarray  # (episodes,), NaN where the robot stood
+
+    @property
+    def success_rate(self) -> float:
+        return float(self.success.mean())
+
+
+def evaluate_standing(policy, episodes: int = 20, episode_length: float = 150.0, seed: int = 0,
+                      progress: bool | None = None, env_kwargs: dict | None = None) -> StandingResult:
+    """Episodes of the training distribution (thesis §4.1.3) without pushes; success = standing to the end.
+
+    Initial state and domain randomization are the environment defaults (those of training);
+    ``env_kwargs`` overrides them (e.g. ``{"randomize": False}``). Episode ``k`` uses seed ``k`` of
+    ``seed``'s spawned sequence.
+    """
+    episodes = as_count(episodes, "episodes")
+    if not (np.isfinite(episode_length) and episode_length > 0):
+        raise ValueError(f"episode_length must be a finite number > 0; got {episode_length}")
+    env = PushRecoveryEnv(**{**dict(pushes=False, episode_length=float(episode_length)), **(env_kwargs or {})})
+    success = np.zeros(episodes, bool)
+    fall_times = np.full(episodes, np.nan)
+    try:
+        with _progress(episodes, "standing", progress) as bar:
+            for k, s in enumerate(_trial_seeds(seed, episodes)):
+                out = run_episode(env, policy, seed=s)
+                success[k] = not out["fell"]
+                if out["fell"]:
+                    fall_times[k] = out["fall_time"]
+                bar.update()
+    finally:
+        env.close()
+    return StandingResult(float(episode_length), success, fall_times)
 
 
 @dataclass

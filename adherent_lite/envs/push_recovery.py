@@ -409,6 +409,26 @@ class PushRecoveryEnv(gym.Env):
             return p.multiplyTransforms(pos, orn, *self._base_inertial_inv)[0]
         return p.getLinkState(self._body, link, physicsClientId=cid)[4]
 
+    EPISODE_FIELDS = frozenset({
+        "episode_length", "pushes", "push_magnitude", "push_duration", "push_mean_interval", "push_link",
+        "randomize", "mass_std", "friction_range", "delay_range", "friction", "delay", "joint_position_std",
+        "joint_velocity_std", "initial_clearance"})
+    """Config fields :meth:`configure` may change on a live environment (they are read at every reset)."""
+
+    def configure(self, **changes) -> PushRecoveryConfig:
+        """Change episode settings (fields in :attr:`EPISODE_FIELDS`); they apply from the next ``reset()``.
+
+        Values are validated like the constructor's. Used by training curricula through
+        ``vector_env.call("configure", ...)``. Returns the new config.
+        """
+        fixed = set(changes) - self.EPISODE_FIELDS
+        if fixed:
+            known = {f.name for f in dataclasses.fields(PushRecoveryConfig)}
+            what = "unknown options" if fixed - known else "options fixed at construction"
+            raise ValueError(f"{what} {sorted(fixed)}; configure() changes {sorted(self.EPISODE_FIELDS)}")
+        self.config = dataclasses.replace(self.config, **changes)
+        return self.config
+
     # --- gymnasium API ----------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

@@ -31,6 +31,7 @@ import time
 from pathlib import Path
 from types import SimpleNamespace
 
+from adherent_lite.envs.curriculum import Curriculum, target_config
 from adherent_lite.envs.policies import POLICY_FILE, export_ppo, load_push_policy, save_push_policy
 from adherent_lite.envs.push_recovery import PushRecoveryEnv
 
@@ -46,11 +47,14 @@ def make_env_fn(**env_kwargs):
 
 def train_push_recovery(out_dir, total_timesteps: int = 20_000_000, n_envs: int | None = None, seed: int = 0,
                         resume: bool = False, env_kwargs: dict | None = None, checkpoint_every: int = 10,
-                        progress: bool | None = None, **ppo_overrides):
+                        progress: bool | None = None, curriculum: Curriculum | bool | None = None,
+                        **ppo_overrides):
     """Train (or, with ``resume=True``, continue training) a push-recovery policy; returns the PPO.
 
     ``n_envs`` defaults to the number of CPU cores; ``ppo_overrides`` change preset hyperparameters
-    (e.g. ``batch_size`` for a short demonstration run). The caller closes the returned PPO.
+    (e.g. ``batch_size`` for a short demonstration run). ``curriculum``: a
+    :class:`~adherent_lite.envs.curriculum.Curriculum` (``True``: the default one, aimed at
+    ``env_kwargs``); a resumed run takes its level from the log. The caller closes the returned PPO.
     """
     from adherent_lite.rl import PPO
 
@@ -70,10 +74,18 @@ def train_push_recovery(out_dir, total_timesteps: int = 20_000_000, n_envs: int 
         ppo = PPO.load(checkpoint, env_fn, **vector, **ppo_overrides)
     else:
         ppo = PPO.from_preset("thesis_push_recovery", env_fn, seed=seed, **{**vector, **ppo_overrides})
+    if curriculum is True:
+        curriculum = Curriculum(target=target_config(env_kwargs))
+    elif curriculum is not None and curriculum is not False and not isinstance(curriculum, Curriculum):
+        ppo.close()
+        raise TypeError(f"curriculum must be a Curriculum, True or None; got {type(curriculum).__name__}")
+    if curriculum:
+        curriculum.restore(ppo.history)
+        curriculum.apply(ppo)
     start_steps, t0 = ppo.num_timesteps, time.perf_counter()
     try:
         ppo.learn(total_timesteps, log_csv=out / LOG_FILE, checkpoint_path=checkpoint,
-                  checkpoint_every=checkpoint_every, progress=progress)
+                  checkpoint_every=checkpoint_every, progress=progress, callback=curriculum or None)
     except BaseException:
         ppo.close()
         raise
@@ -81,7 +93,7 @@ def train_push_recovery(out_dir, total_timesteps: int = 20_000_000, n_envs: int 
     info = {"total_timesteps": ppo.num_timesteps, "timesteps_this_run": ppo.num_timesteps - start_steps,
             "wall_time_s_this_run": wall, "seed": ppo.seed, "n_envs": n_envs, "env_kwargs": env_kwargs or {},
             "ppo_config": {k: v for k, v in ppo.config.items() if isinstance(v, (int, float, str, bool, type(None)))},
-            "iterations": ppo.iteration}
+            "iterations": ppo.iteration, "curriculum": repr(curriculum) if curriculum else None}
     export_ppo(ppo, out / POLICY_FILE, metadata={k: info[k] for k in ("total_timesteps", "seed", "n_envs")})
     (out / INFO_FILE).write_text(json.dumps(info, indent=2, default=str))
     return ppo

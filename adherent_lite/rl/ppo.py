@@ -476,7 +476,7 @@ class PPO:
 
     def learn(self, total_timesteps: int, log_csv: str | os.PathLike | None = None,
               checkpoint_path: str | os.PathLike | None = None, checkpoint_every: int | None = 10,
-              progress: bool | None = None) -> "PPO":
+              progress: bool | None = None, callback: Callable | None = None) -> "PPO":
         """Train until :attr:`num_timesteps` >= ``total_timesteps``; returns ``self``.
 
         ``log_csv``: rewrite this CSV (atomically) with :attr:`history` after every iteration.
@@ -484,6 +484,8 @@ class PPO:
         at the end) and at the end.
         ``progress``: tqdm bar; ``None`` shows it only on a terminal (tqdm ``disable=None``).
         With ``lr_schedule="linear"`` the learning rate decays to 0 at ``total_timesteps``.
+        ``callback(ppo, row)`` runs after every iteration, before logging; a dict it returns is added
+        to that iteration's log row (e.g. a curriculum's level, so a resumed run can restore it).
         """
         from tqdm import tqdm
 
@@ -512,6 +514,8 @@ class PPO:
                        "fps": n_new / dt, "episodes": buf["episodes"], **self._episode_stats(), **stats,
                        "explained_variance": losses.explained_variance(buf["values"], ret), "lr": lr,
                        "action_std": float(self.policy.log_std.detach().exp().mean())}
+                if callback is not None:
+                    row.update(callback(self, row) or {})
                 self.history.append(row)
                 if log_csv is not None:
                     self.write_csv(log_csv)
