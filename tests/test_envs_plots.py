@@ -67,6 +67,12 @@ def test_learning_curve_and_component_plots_draw_the_data():
         plot_reward_components({"timesteps": p["timesteps"], "ep_length_mean": p["ep_length_mean"]})
     with pytest.raises(ValueError, match="ep_return_mean"):
         plot_learning_curves({"timesteps": p["timesteps"]})
+    # A curriculum run's level goes on a second axis of the duration plot.
+    level = np.linspace(0.25, 1.0, len(p["timesteps"]))
+    axes = plot_learning_curves({**p, "curriculum_level": level})
+    twin = [ax for ax in axes[1].figure.axes if ax is not axes[1] and ax.bbox.bounds == axes[1].bbox.bounds]
+    assert len(twin) == 1
+    np.testing.assert_allclose(twin[0].lines[0].get_ydata(), level)
     plt.close("all")
 
 

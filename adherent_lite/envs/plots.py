@@ -84,7 +84,10 @@ def _axes(ax, n: int = 1, ncols: int = 1, size=(4.0, 3.0)):
 
 
 def plot_learning_curves(progress: dict, axes=None, label: str | None = None):
-    """Fig. 4.2 analogue: mean episode return (left) and duration in seconds (right) vs agent steps."""
+    """Fig. 4.2 analogue: mean episode return (left) and duration in seconds (right) vs agent steps.
+
+    A ``curriculum_level`` column (runs with a curriculum) is drawn dashed on the duration plot's right axis.
+    """
     for name in ("timesteps", "ep_return_mean", "ep_length_mean"):
         if name not in progress:
             raise ValueError(f"progress needs a {name!r} column")
@@ -96,6 +99,11 @@ def plot_learning_curves(progress: dict, axes=None, label: str | None = None):
     axes[1].plot(steps, progress["ep_length_mean"] * AGENT_DT, label=label)
     axes[1].set(xlabel="agent steps", ylabel="mean episode duration (s)")
     axes[1].set_title("episode duration (cf. Fig. 4.2 right, limit 150 s)", fontsize=9)
+    if "curriculum_level" in progress:  # runs with adherent_lite.envs.curriculum (not in the thesis)
+        level = axes[1].twinx()
+        level.plot(steps, progress["curriculum_level"], color="0.4", ls="--", lw=1.0)
+        level.set_ylim(0.0, 1.05)
+        level.set_ylabel("curriculum level (dashed)", fontsize=8)
     return axes
 
 
