@@ -51,6 +51,8 @@ def _train_push(args) -> int:
     if args.resume and overrides:
         print("--normalize-obs and --log-std-init set up a new run; with --resume they are ignored", file=sys.stderr)
         overrides = {}
+    if args.objective is not None:
+        overrides["objective"] = args.objective
     ppo = train_push_recovery(args.out, total_timesteps=args.steps, n_envs=args.envs, seed=args.seed,
                               resume=args.resume, curriculum=args.curriculum or None, **overrides)
     print(f"trained {ppo.num_timesteps:,} agent steps; policy and logs in {args.out}")
@@ -87,6 +89,8 @@ def main(argv=None) -> int:
     train.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     train.add_argument("--curriculum", action="store_true",
                        help="adaptive curriculum on initial-state noise and push magnitude (ours, not the thesis')")
+    train.add_argument("--objective", choices=("clip_kl", "clip"), default=None,
+                       help="PPO objective (preset: clip_kl, the thesis' clip + adaptive KL); also on --resume")
     train.add_argument("--normalize-obs", action="store_true", help="running mean/std observation normalization")
     train.add_argument("--log-std-init", type=float, default=None,
                        help="initial log std of the Gaussian policy (preset: 0, i.e. 1 rad/s)")

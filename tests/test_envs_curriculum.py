@@ -123,3 +123,32 @@ def test_training_with_curriculum_logs_the_level_and_resumes(tmp_path):
     ppo.close()
     with pytest.raises(TypeError, match="curriculum"):
         train_push_recovery(tmp_path / "bad", total_timesteps=10, curriculum="yes", **kw)
+
+
+def test_cli_train_push_passes_the_recipe(monkeypatch, tmp_path, capsys):
+    from adherent_lite import cli
+    from adherent_lite.envs import training
+
+    calls = []
+
+    class _Done:
+        num_timesteps = 0
+
+        def close(self):
+            pass
+
+    def fake(out, **kwargs):
+        calls.append((out, kwargs))
+        return _Done()
+
+    monkeypatch.setattr(training, "train_push_recovery", fake)
+    out = str(tmp_path)
+    assert cli.main(["train-push", "--out", out, "--envs", "2", "--curriculum", "--normalize-obs",
+                     "--log-std-init", "-2.3", "--steps", "1000"]) == 0
+    assert calls[-1] == (out, dict(total_timesteps=1000, n_envs=2, seed=0, resume=False, curriculum=True,
+                                   normalize_obs=True, log_std_init=-2.3))
+    # On --resume the network-shaping options are dropped (with a message); the objective may change.
+    assert cli.main(["train-push", "--out", out, "--resume", "--normalize-obs", "--objective", "clip"]) == 0
+    assert calls[-1][1] == dict(total_timesteps=20_000_000, n_envs=None, seed=0, resume=True, curriculum=None,
+                                objective="clip")
+    assert "ignored" in capsys.readouterr().err
