@@ -172,3 +172,38 @@ def test_evaluate_standing_on_the_training_distribution():
         evaluate_standing(ZeroPolicy(), episodes=0)
     with pytest.raises(ValueError, match="episode_length"):
         evaluate_standing(ZeroPolicy(), episode_length=-1.0)
+
+
+def test_posture_return_policy_reads_the_joints_from_the_observation():
+    from adherent_lite.envs import PostureReturnPolicy
+
+    env = PushRecoveryEnv(randomize=False, pushes=False)
+    obs, _ = env.reset(seed=2)
+    ctrl = env.robot.joint_indices("controlled")
+    _, s, _, _ = env.state()  # true joint positions: an independent path from the normalized observation
+    pol = PostureReturnPolicy(gain=2.0)
+    np.testing.assert_allclose(pol.predict(obs), np.clip(2.0 * (env.postural[ctrl] - s[ctrl]), -np.pi, np.pi),
+                               atol=1e-5)
+    assert pol.predict(np.stack([obs, obs])).shape == (2, 23)
+    assert np.abs(PostureReturnPolicy(gain=1e3).predict(obs)).max() == pytest.approx(np.pi)
+    env.close()
+    with pytest.raises(ValueError, match="gain"):
+        PostureReturnPolicy(gain=-1.0)
+    with pytest.raises(ValueError, match="obs"):
+        pol.predict(np.zeros(61))
+
+
+def test_gaussian_action_noise_is_seeded_and_has_the_std():
+    from adherent_lite.envs import GaussianActionNoise
+
+    obs = np.zeros(62)
+    a = np.array([GaussianActionNoise(ZeroPolicy(), 0.1, seed=4).predict(obs) for _ in range(1)])
+    b = np.array([GaussianActionNoise(ZeroPolicy(), 0.1, seed=4).predict(obs) for _ in range(1)])
+    np.testing.assert_array_equal(a, b)
+    noisy = GaussianActionNoise(ZeroPolicy(), 0.1, seed=0)
+    samples = np.array([noisy.predict(obs) for _ in range(400)])
+    assert abs(samples.std() - 0.1) < 0.005 and abs(samples.mean()) < 0.005
+    with pytest.raises(TypeError, match="predict"):
+        GaussianActionNoise(lambda o: o, 0.1)
+    with pytest.raises(ValueError, match="std"):
+        GaussianActionNoise(ZeroPolicy(), -0.1)

@@ -41,6 +41,7 @@ _EXPORTS = {
     "PlanarPushResult": "evaluation", "RandomPushResult": "evaluation", "ThrownSphereResult": "evaluation",
     "consecutive_withstood": "evaluation",
     "load_pretrained_push_policy": "policies", "ZeroPolicy": "policies", "PushPolicy": "policies",
+    "PostureReturnPolicy": "policies", "GaussianActionNoise": "policies",
     "save_push_policy": "policies", "export_ppo": "policies", "load_push_policy": "policies",
     "record_episode": "recording", "EpisodeRecording": "recording",
     "train_push_recovery": "training", "export_checkpoint": "training", "Curriculum": "curriculum",

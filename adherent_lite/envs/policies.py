@@ -3,8 +3,9 @@
 **Interface.** Anything with ``predict(obs, deterministic=True) -> action`` is a policy here: ``obs``
 a (62,) observation of :class:`~adherent_lite.envs.PushRecoveryEnv`, the result a (23,) action in
 rad/s. ``adherent_lite.rl.PPO`` qualifies, and so do :class:`PushPolicy` (a trained actor loaded
-from disk) and :class:`ZeroPolicy` (keep every reference still: the bare PD, the baseline of the
-evaluation plots).
+from disk), :class:`ZeroPolicy` (keep every reference still: the bare PD, the baseline of the
+evaluation plots), :class:`PostureReturnPolicy` (joints back to s_bar_0) and
+:class:`GaussianActionNoise` (any policy plus exploration noise).
 
 **Files** (written by :func:`save_push_policy`, read by :func:`load_pretrained_push_policy`, which
 looks in ``data/push_recovery/`` by default)::
@@ -58,6 +59,53 @@ class ZeroPolicy:
     def predict(self, obs, deterministic: bool = True) -> np.ndarray:
         x, single = _check_obs(obs)
         return np.zeros(self.act_dim) if single else np.zeros((x.shape[0], self.act_dim))
+
+
+class PostureReturnPolicy:
+    """Hand-made baseline: drive each controlled joint back to the postural s_bar_0, ``a = gain (s_bar_0 - s)``.
+
+    ``s`` is read back from the normalized joint positions of the observation (Table 4.1); the result
+    is clipped to the ±pi rad/s action bound. It shows that moving the joints "towards the nominal
+    posture" is not a balance strategy: in double support the two legs form a closed chain, and a joint
+    motion that is not consistent with both feet staying put tilts the robot (the notebook measures it).
+    """
+
+    def __init__(self, gain: float = 2.0):
+        from adherent_lite.checks import as_real
+        from adherent_lite.envs.push_recovery import MAX_JOINT_VELOCITY, postural_configuration
+        from adherent_lite.robots import icub
+
+        self.gain = as_real(gain, "gain", 0.0)
+        robot = icub()
+        ctrl = robot.joint_indices("controlled")
+        self._lower, self._upper = robot.lower_limits[ctrl], robot.upper_limits[ctrl]
+        self.postural = postural_configuration(robot)[ctrl]
+        self._bound = MAX_JOINT_VELOCITY
+
+    def predict(self, obs, deterministic: bool = True) -> np.ndarray:
+        from adherent_lite.envs.observation import OBSERVATION_SLICES
+
+        x, single = _check_obs(obs)
+        o = np.atleast_2d(x)[:, OBSERVATION_SLICES["joint_positions"]]
+        s = self._lower + 0.5 * (o + 1.0) * (self._upper - self._lower)
+        a = np.clip(self.gain * (self.postural - s), -self._bound, self._bound)
+        return a[0] if single else a
+
+
+class GaussianActionNoise:
+    """``policy`` plus zero-mean Gaussian noise of ``std`` rad/s on every action (what PPO explores with)."""
+
+    def __init__(self, policy, std: float, seed: int = 0):
+        from adherent_lite.checks import as_real
+
+        if not (hasattr(policy, "predict") and callable(policy.predict)):
+            raise TypeError(f"policy must have a predict(obs, deterministic=True) method; got {type(policy).__name__}")
+        self.policy, self.std = policy, as_real(std, "std", 0.0)
+        self._rng = np.random.default_rng(seed)
+
+    def predict(self, obs, deterministic: bool = True) -> np.ndarray:
+        a = np.asarray(self.policy.predict(obs, deterministic=True), dtype=np.float64)
+        return a + self.std * self._rng.standard_normal(a.shape)
 
 
 class PushPolicy:
