@@ -162,11 +162,12 @@ def test_evaluate_standing_on_the_training_distribution():
 
     calm = dict(randomize=False, joint_position_std=0.0, joint_velocity_std=0.0, initial_clearance=0.0)
     r = evaluate_standing(ZeroPolicy(), episodes=1, episode_length=1.0, env_kwargs=calm, progress=False)
-    assert r.success_rate == 1.0 and np.isnan(r.fall_times).all()
+    assert r.success_rate == 1.0 and np.isnan(r.fall_times).all() and r.mean_standing_time == 1.0
     # The thesis' initial state (10 deg, 90 deg/s, raised base) topples the bare PD within ~2 s.
     r = evaluate_standing(ZeroPolicy(), episodes=3, episode_length=4.0, seed=1, progress=False)
     again = evaluate_standing(ZeroPolicy(), episodes=3, episode_length=4.0, seed=1, progress=False)
     assert r.success_rate == 0.0 and np.all((r.fall_times > 0) & (r.fall_times < 4.0))
+    assert r.mean_standing_time == pytest.approx(r.fall_times.mean())
     np.testing.assert_array_equal(r.fall_times, again.fall_times)
     with pytest.raises(ValueError, match="episodes"):
         evaluate_standing(ZeroPolicy(), episodes=0)

@@ -163,6 +163,11 @@ class StandingResult:
     def success_rate(self) -> float:
         return float(self.success.mean())
 
+    @property
+    def mean_standing_time(self) -> float:
+        """Mean time (s) the robot stood: its fall time, or ``episode_length`` where it did not fall."""
+        return float(np.where(self.success, self.episode_length, self.fall_times).mean())
+
 
 def evaluate_standing(policy, episodes: int = 20, episode_length: float = 150.0, seed: int = 0,
                       progress: bool | None = None, env_kwargs: dict | None = None) -> StandingResult:
