@@ -96,6 +96,21 @@ def test_episode_statistics_and_reward_terms_are_logged(tmp_path, capsys):
     assert not list(tmp_path.glob("*.tmp"))
 
 
+def test_callback_runs_each_iteration_and_extends_the_log(tmp_path):
+    seen = []
+
+    def callback(ppo, row):
+        seen.append((ppo.iteration, row["timesteps"]))
+        return {"extra": 10.0 * ppo.iteration} if ppo.iteration % 2 == 0 else None
+
+    with PPO(lambda: CountingEnv(length=5), seed=0, **{**SMALL, "batch_size": 20, "minibatch_size": 10}) as ppo:
+        ppo.learn(60, log_csv=tmp_path / "log.csv", callback=callback)
+    assert seen == [(1, 20), (2, 40), (3, 60)]
+    assert [row.get("extra") for row in ppo.history] == [None, 20.0, None]
+    rows = list(csv.DictReader(open(tmp_path / "log.csv")))
+    assert [r["extra"] for r in rows] == ["", "20.0", ""]
+
+
 def test_same_seed_same_run_and_sync_equals_async():
     runs = []
     for seed, vec in ((0, "sync"), (0, "sync"), (1, "sync"), (0, "async")):
