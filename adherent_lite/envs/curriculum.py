@@ -3,8 +3,8 @@
 The thesis samples every episode from the full distribution of §4.1.3 from the first step: initial
 joint positions N(s_bar_0, 10 deg), velocities N(0, 90 deg/s), and 200 N pushes. With the bare joint
 PD that start topples the robot within about 1 s (measured: 8 of 8 seeds fall within 1.7 s, with
-or without a posture-return controller), so on this project's budget (about 1.3 million agent
-steps per 3-hour session on 2 cores, against the thesis' 20 million per run) an untrained policy
+or without a posture-return controller), so on this project's budget (about 2.5 million agent
+steps per 3-hour session on 2 cores at ~240 steps/s, against the thesis' 20 million per run) an untrained policy
 sees almost nothing but falls.
 
 :class:`Curriculum` scales the three difficulty knobs together by a *level* in [0, 1]::
@@ -18,6 +18,10 @@ target configuration. The level starts at ``start`` and rises by ``step`` whenev
 training episode (PPO's window of recent episodes) lasts at least ``promote_length`` seconds and
 the level has not changed for ``patience`` iterations; it never falls. At level 1 the episodes are
 exactly the thesis' ones, so a policy evaluated there is evaluated on the real task.
+
+Measured outcome so far (chapter 6, one seed, not the shipped policy): with an initial policy std of
+0.1 rad/s the level stayed at its start of 0.25 for 240 k agent steps, episodes lasting ~4 s
+throughout; small exploration noise alone already topples the robot at that level.
 
 Each PPO iteration's log row gets ``curriculum_level``: the level in force *after* that iteration (the
 level of the episodes the next one collects), which is how a resumed run finds it again.
