@@ -204,6 +204,18 @@ def test_gaussian_action_noise_is_seeded_and_has_the_std():
     noisy = GaussianActionNoise(ZeroPolicy(), 0.1, seed=0)
     samples = np.array([noisy.predict(obs) for _ in range(400)])
     assert abs(samples.std() - 0.1) < 0.005 and abs(samples.mean()) < 0.005
+    from adherent_lite.robots import icub
+
+    robot = icub()
+    controlled = [robot.joint_names[i] for i in robot.joint_indices("controlled")]
+    legs = [n for n in controlled if n in robot.groups["legs"]]
+    a = GaussianActionNoise(ZeroPolicy(), 0.1, seed=0, joints=legs).predict(obs)
+    is_leg = np.isin(controlled, legs)
+    assert is_leg.sum() == 12 and np.all(a[~is_leg] == 0.0) and np.all(a[is_leg] != 0.0)
+    with pytest.raises(ValueError, match="l_knee_x"):
+        GaussianActionNoise(ZeroPolicy(), 0.1, joints=["l_knee_x"])
+    with pytest.raises(ValueError, match="non-empty"):
+        GaussianActionNoise(ZeroPolicy(), 0.1, joints=[])
     with pytest.raises(TypeError, match="predict"):
         GaussianActionNoise(lambda o: o, 0.1)
     with pytest.raises(ValueError, match="std"):

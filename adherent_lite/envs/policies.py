@@ -93,19 +93,35 @@ class PostureReturnPolicy:
 
 
 class GaussianActionNoise:
-    """``policy`` plus zero-mean Gaussian noise of ``std`` rad/s on every action (what PPO explores with)."""
+    """``policy`` plus zero-mean Gaussian noise of ``std`` rad/s on its actions (what PPO explores with).
 
-    def __init__(self, policy, std: float, seed: int = 0):
+    ``joints``: names of the controlled joints that get noise (default: all 23), e.g. only the legs,
+    which close a kinematic chain through the ground in double support, or only the arms, which do not.
+    """
+
+    def __init__(self, policy, std: float, seed: int = 0, joints=None):
         from adherent_lite.checks import as_real
 
         if not (hasattr(policy, "predict") and callable(policy.predict)):
             raise TypeError(f"policy must have a predict(obs, deterministic=True) method; got {type(policy).__name__}")
         self.policy, self.std = policy, as_real(std, "std", 0.0)
+        self._mask = np.ones(N_CONTROLLED)
+        if joints is not None:
+            from adherent_lite.robots import icub
+
+            robot = icub()
+            controlled = [robot.joint_names[i] for i in robot.joint_indices("controlled")]
+            joints = [joints] if isinstance(joints, str) else list(joints)
+            unknown = [j for j in joints if j not in controlled]
+            if unknown or not joints:
+                raise ValueError(f"joints must be a non-empty list of controlled joints; unknown {unknown}; "
+                                 f"controlled: {controlled}")
+            self._mask = np.isin(controlled, joints).astype(float)
         self._rng = np.random.default_rng(seed)
 
     def predict(self, obs, deterministic: bool = True) -> np.ndarray:
         a = np.asarray(self.policy.predict(obs, deterministic=True), dtype=np.float64)
-        return a + self.std * self._rng.standard_normal(a.shape)
+        return a + self.std * self._mask * self._rng.standard_normal(a.shape)
 
 
 class PushPolicy:
