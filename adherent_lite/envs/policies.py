@@ -66,8 +66,7 @@ class PostureReturnPolicy:
 
     ``s`` is read back from the normalized joint positions of the observation (Table 4.1); the result
     is clipped to the ±pi rad/s action bound. It shows that moving the joints "towards the nominal
-    posture" is not a balance strategy: in double support the two legs form a closed chain, and a joint
-    motion that is not consistent with both feet staying put tilts the robot (the notebook measures it).
+    posture" is not a balance strategy: chapter 6 measures it falling sooner than zero action.
     """
 
     def __init__(self, gain: float = 2.0):
