@@ -65,6 +65,10 @@ def train_push_recovery(out_dir, total_timesteps: int = 20_000_000, n_envs: int 
         raise ValueError(f"n_envs must be >= 1; got {n_envs}")
     if isinstance(total_timesteps, bool) or not isinstance(total_timesteps, int) or total_timesteps < 1:
         raise ValueError(f"total_timesteps must be a positive integer; got {total_timesteps!r}")
+    if curriculum is True:
+        curriculum = Curriculum(target=target_config(env_kwargs))
+    elif curriculum not in (None, False) and not isinstance(curriculum, Curriculum):
+        raise TypeError(f"curriculum must be a Curriculum, True or None; got {type(curriculum).__name__}")
     env_fn = make_env_fn(**(env_kwargs or {}))
     vector = {"n_envs": n_envs, "vectorization": "async" if n_envs > 1 else "sync"}
     checkpoint = out / CHECKPOINT_FILE
@@ -74,11 +78,6 @@ def train_push_recovery(out_dir, total_timesteps: int = 20_000_000, n_envs: int 
         ppo = PPO.load(checkpoint, env_fn, **vector, **ppo_overrides)
     else:
         ppo = PPO.from_preset("thesis_push_recovery", env_fn, seed=seed, **{**vector, **ppo_overrides})
-    if curriculum is True:
-        curriculum = Curriculum(target=target_config(env_kwargs))
-    elif curriculum is not None and curriculum is not False and not isinstance(curriculum, Curriculum):
-        ppo.close()
-        raise TypeError(f"curriculum must be a Curriculum, True or None; got {type(curriculum).__name__}")
     if curriculum:
         curriculum.restore(ppo.history)
         curriculum.apply(ppo)
