@@ -124,16 +124,24 @@ def plot_reward_components(progress: dict, axes=None):
     return axes
 
 
+def _grid_image(values, rows, cols, col_labels, name: str, ax, fontsize=None, rotation=0, **imshow):
+    """A (rows x cols) grid as an image, magnitude rows and labelled columns; returns (ax, image, values)."""
+    values = np.asarray(values, dtype=float)
+    if values.shape != (len(rows), len(cols)):
+        raise ValueError(f"{name} shape {values.shape} does not match magnitudes x {len(cols)} columns")
+    ax = _axes(ax)
+    image = ax.imshow(values, origin="lower", aspect="auto", vmin=0.0, **imshow)
+    ax.set_xticks(range(len(cols)), col_labels, fontsize=fontsize, rotation=rotation)
+    ax.set_yticks(range(len(rows)), [f"{m:g}" for m in rows], fontsize=fontsize)
+    return ax, image, values
+
+
 def plot_success_map(result, ax=None, title: str | None = None):
     """Fig. 4.5 analogue: success rate per push magnitude (rows) and direction (columns, 0 = forward)."""
-    rate = np.asarray(result.success_rate, dtype=float)
-    mags, angles = np.asarray(result.magnitudes), np.asarray(result.angles)
-    if rate.shape != (len(mags), len(angles)):
-        raise ValueError(f"success_rate shape {rate.shape} does not match magnitudes x angles")
-    ax = _axes(ax)
-    image = ax.imshow(rate, origin="lower", aspect="auto", vmin=0.0, vmax=1.0, cmap="RdYlGn")
-    ax.set_xticks(range(len(angles)), [f"{a:.2f}" for a in angles], fontsize=7, rotation=45)
-    ax.set_yticks(range(len(mags)), [f"{m:g}" for m in mags], fontsize=7)
+    angles = np.asarray(result.angles)
+    ax, image, _ = _grid_image(result.success_rate, np.asarray(result.magnitudes), angles,
+                               [f"{a:.2f}" for a in angles], "success_rate", ax, fontsize=7, rotation=45, vmax=1.0,
+                               cmap="RdYlGn")
     ax.set(xlabel="push direction (rad, 0 = forward)", ylabel="push magnitude (N)")
     ax.set_title(title or f"success rate, mu = {result.friction:g}", fontsize=9)
     return ax, image
@@ -141,17 +149,11 @@ def plot_success_map(result, ax=None, title: str | None = None):
 
 def plot_consecutive_pushes(result, ax=None, title: str | None = None):
     """Fig. 4.6 analogue: mean consecutive pushes withstood per magnitude (rows) and duration (columns)."""
-    mean = np.asarray(result.mean_consecutive, dtype=float)
-    mags, durs = np.asarray(result.magnitudes), np.asarray(result.durations)
-    if mean.shape != (len(mags), len(durs)):
-        raise ValueError(f"mean_consecutive shape {mean.shape} does not match magnitudes x durations")
-    ax = _axes(ax)
-    image = ax.imshow(mean, origin="lower", aspect="auto", vmin=0.0, cmap="viridis")
-    for i in range(len(mags)):
-        for j in range(len(durs)):
-            ax.text(j, i, f"{mean[i, j]:.1f}", ha="center", va="center", color="w", fontsize=8)
-    ax.set_xticks(range(len(durs)), [f"{d:g}" for d in durs])
-    ax.set_yticks(range(len(mags)), [f"{m:g}" for m in mags])
+    durs = np.asarray(result.durations)
+    ax, image, mean = _grid_image(result.mean_consecutive, np.asarray(result.magnitudes), durs,
+                                  [f"{d:g}" for d in durs], "mean_consecutive", ax, cmap="viridis")
+    for i, j in np.ndindex(mean.shape):
+        ax.text(j, i, f"{mean[i, j]:.1f}", ha="center", va="center", color="w", fontsize=8)
     ax.set(xlabel="push duration (s)", ylabel="push magnitude (N)")
     ax.set_title(title or f"pushes on {result.link}", fontsize=9)
     return ax, image
