@@ -1,0 +1,29 @@
+"""Mode-Adaptive Neural Networks for trajectory generation (thesis §5.1.2, §5.4–5.5).
+
+>>> from adherent_lite.mann import LAYOUT
+>>> LAYOUT.input_size, LAYOUT.output_size
+(137, 101)
+"""
+
+from __future__ import annotations
+
+from adherent_lite.mann.features import (LAYOUT, WINDOW_OFFSETS, WINDOW_TIMES, FeatureLayout, build_features,
+                                         chest_rotations, facing_directions, feature_frames, feature_layout,
+                                         future_length, planar_rotation, signed_angle, to_local, to_world)
+
+__all__ = [
+    "build_features",
+    "FeatureLayout",
+    "LAYOUT",
+    "WINDOW_OFFSETS",
+    "WINDOW_TIMES",
+    "feature_layout",
+    "feature_frames",
+    "facing_directions",
+    "chest_rotations",
+    "planar_rotation",
+    "to_local",
+    "to_world",
+    "future_length",
+    "signed_angle",
+]
