@@ -183,6 +183,16 @@ def test_local_world_round_trip_and_signed_angle():
     assert F.signed_angle([0.0, 1.0], [1.0, 0.0]) == pytest.approx(-np.pi / 2)
     with pytest.raises(ValueError, match="facing"):
         F.to_local(p, o, np.zeros((5, 2)))
+    with pytest.raises(ValueError, match="points must have shape"):
+        F.to_local(np.zeros((5, 12, 3)), o, d)
+
+
+def test_importing_mann_loads_no_heavy_dependency():
+    import subprocess
+    import sys
+
+    code = "import sys, adherent_lite.mann; print([m for m in ('torch', 'pinocchio', 'pybullet') if m in sys.modules])"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "[]"
 
 
 def test_bad_input_gives_clear_errors():

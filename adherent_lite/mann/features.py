@@ -43,6 +43,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from adherent_lite.checks import as_array
+
 FPS = 60
 """Frame rate the features assume (thesis §5.2: the dataset is at 60 Hz)."""
 WINDOW_STEP = 10
@@ -208,16 +210,17 @@ def to_local(points, origin, facing, vectors: bool = False) -> np.ndarray:
     >>> to_local([[1.0, 1.0]], origin=[1.0, 0.0], facing=[0.0, 1.0]).tolist()
     [[1.0, 0.0]]
     """
-    points = np.asarray(points, dtype=float)
+    points = as_array(points, (..., "n", 2), "points")
     if not vectors:
-        points = points - np.asarray(origin, dtype=float)[..., None, :]
-    return points @ planar_rotation(facing)
+        points = points - as_array(origin, (..., 2), "origin")[..., None, :]
+    return points @ planar_rotation(as_array(facing, (..., 2), "facing"))
 
 
 def to_world(points, origin, facing, vectors: bool = False) -> np.ndarray:
     """Inverse of :func:`to_local`: ᴵp = o + ᴵR_L ᴸp (``vectors=True``: ᴵv = ᴵR_L ᴸv)."""
-    out = np.asarray(points, dtype=float) @ np.swapaxes(planar_rotation(facing), -1, -2)
-    return out if vectors else out + np.asarray(origin, dtype=float)[..., None, :]
+    R = planar_rotation(as_array(facing, (..., 2), "facing"))
+    out = as_array(points, (..., "n", 2), "points") @ np.swapaxes(R, -1, -2)
+    return out if vectors else out + as_array(origin, (..., 2), "origin")[..., None, :]
 
 
 def future_length(points) -> np.ndarray:
