@@ -1,9 +1,15 @@
 """Reinforcement learning for the book (thesis §2.2) and for push recovery (thesis §4.2).
 
-Modules: :mod:`~adherent_lite.rl.returns` (returns, GAE), :mod:`~adherent_lite.rl.mdp` (finite MDPs:
+Taught in ``book/05_policy_gradients_ppo.ipynb``; the push-recovery training of
+``book/06_push_recovery.ipynb`` runs its :class:`PPO`. Modules:
+:mod:`~adherent_lite.rl.returns` (returns, GAE), :mod:`~adherent_lite.rl.mdp` (finite MDPs:
 exact Bellman solutions, Monte Carlo, a gridworld), :mod:`~adherent_lite.rl.policies` (Gaussian policy,
-value network), :mod:`~adherent_lite.rl.losses` (REINFORCE to PPO objectives, adaptive KL) and
-:mod:`~adherent_lite.rl.ppo` (the trainer). Importing this package imports torch.
+value network), :mod:`~adherent_lite.rl.losses` (REINFORCE to PPO objectives, adaptive KL),
+:mod:`~adherent_lite.rl.ppo` (the PPO update and training loop), with beside it
+:mod:`~adherent_lite.rl.config` (hyperparameters, presets), :mod:`~adherent_lite.rl.rollout`
+(vector environments, batches, episode statistics) and :mod:`~adherent_lite.rl.checkpoint`
+(CSV logs, checkpoints); :mod:`~adherent_lite.rl.experiments` runs the chapter's Pendulum curves.
+Importing this package imports torch.
 
 >>> from adherent_lite.rl import PPO, gae
 >>> sorted(PPO.PRESETS)

@@ -28,7 +28,8 @@ from types import MappingProxyType
 import numpy as np
 
 from adherent_lite.checks import as_count
-from adherent_lite.rl.ppo import PPO, PRESETS
+from adherent_lite.rl.config import PRESETS
+from adherent_lite.rl.ppo import PPO
 
 PENDULUM_ALGORITHMS = MappingProxyType({
     "ppo": PRESETS["pendulum"],
