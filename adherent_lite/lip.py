@@ -29,10 +29,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from adherent_lite.checks import as_array, as_positive
+from adherent_lite.checks import as_array, as_positive, as_scalar
 
 GRAVITY = 9.81
 GRAVITY_VECTOR = np.array([0.0, 0.0, -GRAVITY])
+PATCH_SHAPES = [("K", 2), ("K", 3)]  # contact-patch corners: planar, or 3D with the z column ignored
 
 __all__ = [
     "GRAVITY",
@@ -54,24 +55,6 @@ __all__ = [
     "com_velocity",
     "zmp_from_dcm",
 ]
-
-
-# --- validation helpers ------------------------------------------------------------------------
-def _array(x, name: str, shape_tail: tuple[int, ...] | None = None) -> np.ndarray:
-    """Float array, finite, whose trailing dimensions are ``shape_tail`` (any leading batch dims).
-
-    The batched counterpart of :func:`adherent_lite.checks.as_array` (exact shape)."""
-    try:
-        arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as err:
-        raise TypeError(f"{name} must be a numeric array; got {type(x).__name__}") from err
-    if shape_tail is not None:
-        n = len(shape_tail)
-        if arr.ndim < n or arr.shape[arr.ndim - n :] != shape_tail:
-            raise ValueError(f"{name} must have shape (..., {', '.join(map(str, shape_tail))}); got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite; got NaN or inf")
-    return arr
 
 
 # --- §1.3.1 linear inverted pendulum -----------------------------------------------------------
@@ -148,11 +131,11 @@ def lip_solution(com, com_dot, zmp, omega, t) -> tuple[np.ndarray, np.ndarray]:
     >>> bool(np.isclose(x[0], 0.01 * np.cosh(3.0)))
     True
     """
-    com = _array(com, "com", (2,))
-    com_dot = _array(com_dot, "com_dot", (2,))
-    zmp = _array(zmp, "zmp", (2,))
+    com = as_array(com, (..., 2), "com")
+    com_dot = as_array(com_dot, (..., 2), "com_dot")
+    zmp = as_array(zmp, (..., 2), "zmp")
     w = as_positive(omega, "omega")
-    t = _array(t, "t")
+    t = as_array(t, (...,), "t")
     if np.any(t < 0):
         raise ValueError("t must be >= 0 (elapsed time since the initial state)")
     shape = np.broadcast_shapes(com.shape, com_dot.shape, zmp.shape)
@@ -187,8 +170,8 @@ def zmp_local(wrench, plane_height=0.0, min_normal_force=1e-9) -> np.ndarray:
     >>> zmp_local([0.0, 0.0, 100.0, 2.0, -3.0, 0.0])
     array([0.03, 0.02])
     """
-    w = _array(wrench, "wrench", (6,))
-    h = float(as_array(plane_height, (), "plane_height"))
+    w = as_array(wrench, (..., 6), "wrench")
+    h = as_scalar(plane_height, "plane_height")
     fz = w[..., 2]
     if np.any(fz <= min_normal_force):
         raise ValueError(
@@ -211,17 +194,14 @@ def zmp_global(wrenches, transforms, plane_height=0.0, tol=1e-6) -> np.ndarray:
     fᶻ_k ≥ 0 with a positive total. Peer: the ZMP of the total wrench about the inertial origin
     (checked in tests/test_lip.py).
     """
-    W = _array(wrenches, "wrenches", (6,))
-    if W.ndim != 2:
-        raise ValueError(f"wrenches must have shape (n_c, 6); got {W.shape}")
-    H = _array(transforms, "transforms", (4, 4))
-    if H.ndim != 3 or H.shape[0] != W.shape[0]:
-        raise ValueError(f"transforms must have shape ({W.shape[0]}, 4, 4), one per wrench; got {H.shape}")
+    W = as_array(wrenches, ("n_c", 6), "wrenches")
+    n_c = W.shape[0]
+    H = as_array(transforms, (n_c, 4, 4), "transforms", what=f"a ({n_c}, 4, 4) array, one per wrench")
     from adherent_lite.rigid import as_transform
 
     for k in range(H.shape[0]):
         as_transform(H[k], name=f"transforms[{k}]")
-    h = float(as_array(plane_height, (), "plane_height"))
+    h = as_scalar(plane_height, "plane_height")
     if np.max(np.abs(H[:, :3, 2] - np.array([0.0, 0.0, 1.0]))) > tol:
         raise ValueError("zmp_global (Eq. 1.3.13) needs every contact frame's z axis vertical (flat, coplanar contacts)")
     heights = H[:, 2, 3] + h
@@ -247,11 +227,9 @@ def place_points(points, position=(0.0, 0.0), yaw=0.0) -> np.ndarray:
     >>> place_points([[1.0, 0.0]], position=(0.5, 0.0), yaw=np.pi / 2).round(12)
     array([[0.5, 1. ]])
     """
-    p = _array(points, "points")
-    if p.ndim != 2 or p.shape[1] not in (2, 3):
-        raise ValueError(f"points must have shape (K, 2) or (K, 3); got {p.shape}")
+    p = as_array(points, PATCH_SHAPES, "points")
     position = as_array(position, (2,), "position")
-    yaw = float(as_array(yaw, (), "yaw"))
+    yaw = as_scalar(yaw, "yaw")
     c, s = np.cos(yaw), np.sin(yaw)
     return p[:, :2] @ np.array([[c, s], [-s, c]]) + position
 
@@ -273,13 +251,10 @@ class SupportPolygon:
 
     def __init__(self, points, margin=0.0):
         if isinstance(points, (list, tuple)) and len(points) and np.ndim(points[0]) == 2:
-            pts = np.vstack([_array(p, f"points[{i}]")[:, :2] for i, p in enumerate(points)])
+            pts = np.vstack([as_array(p, PATCH_SHAPES, f"points[{i}]")[:, :2] for i, p in enumerate(points)])
         else:
-            pts = _array(points, "points")
-            if pts.ndim != 2 or pts.shape[1] not in (2, 3):
-                raise ValueError(f"points must have shape (K, 2) or (K, 3); got {pts.shape}")
-            pts = pts[:, :2]
-        margin = float(as_array(margin, (), "margin"))
+            pts = as_array(points, PATCH_SHAPES, "points")[:, :2]
+        margin = as_scalar(margin, "margin")
         if margin < 0:
             raise ValueError(f"margin must be >= 0; got {margin}")
         from scipy.optimize import linprog
@@ -309,7 +284,7 @@ class SupportPolygon:
         Outside, the value is minus the largest edge violation (a lower bound on the distance).
         The margin is not subtracted.
         """
-        p = _array(points, "points", (2,))
+        p = as_array(points, (..., 2), "points")
         d = np.min(self.offsets - p @ self.normals.T, axis=-1)
         return d if p.ndim > 1 else float(d)
 
@@ -344,9 +319,9 @@ def dcm(com, com_dot, omega) -> np.ndarray:
     >>> dcm([0.0, 0.0], [0.3, 0.0], omega=3.0)
     array([0.1, 0. ])
     """
-    com = _array(com, "com")
-    com_dot = _array(com_dot, "com_dot")
-    if com.shape[-1:] not in ((2,), (3,)) or com_dot.shape[-1:] != com.shape[-1:]:
+    com = as_array(com, [(..., 2), (..., 3)], "com")
+    com_dot = as_array(com_dot, [(..., 2), (..., 3)], "com_dot")
+    if com_dot.shape[-1] != com.shape[-1]:
         raise ValueError(f"com and com_dot must be (..., 2) or (..., 3) arrays of the same size; got {com.shape}, {com_dot.shape}")
     return com + com_dot / as_positive(omega, "omega")
 
@@ -356,8 +331,8 @@ def ecmp(com, force, mass, b) -> np.ndarray:
 
     ``force`` (3,) is the sum of the external (contact) forces; returns x_CoM − b² f/m.
     """
-    com = _array(com, "com", (3,))
-    force = _array(force, "force", (3,))
+    com = as_array(com, (..., 3), "com")
+    force = as_array(force, (..., 3), "force")
     return com - as_positive(b, "b") ** 2 * force / as_positive(mass, "mass")
 
 
@@ -370,21 +345,21 @@ def vrp(ecmp_point, b, gravity_vector=GRAVITY_VECTOR) -> np.ndarray:
     >>> vrp([0.0, 0.0, 0.0], b=0.1)
     array([0.    , 0.    , 0.0981])
     """
-    e = _array(ecmp_point, "ecmp", (3,))
+    e = as_array(ecmp_point, (..., 3), "ecmp")
     g = as_array(gravity_vector, (3,), "gravity_vector")
     return e - as_positive(b, "b") ** 2 * g
 
 
 def dcm_velocity(dcm_point, zmp, omega) -> np.ndarray:
     """Planar DCM dynamics ξ̇ = ω (ξ − x_ZMP) (Eq. 1.3.25): the ZMP repels the DCM."""
-    return as_positive(omega, "omega") * (_array(dcm_point, "dcm", (2,)) - _array(zmp, "zmp", (2,)))
+    return as_positive(omega, "omega") * (as_array(dcm_point, (..., 2), "dcm") - as_array(zmp, (..., 2), "zmp"))
 
 
 def com_velocity(com, dcm_point, omega) -> np.ndarray:
     """Planar CoM dynamics ẋ = −ω (x − ξ) (Eq. 1.3.26): the CoM follows the DCM (stable)."""
-    return -as_positive(omega, "omega") * (_array(com, "com", (2,)) - _array(dcm_point, "dcm", (2,)))
+    return -as_positive(omega, "omega") * (as_array(com, (..., 2), "com") - as_array(dcm_point, (..., 2), "dcm"))
 
 
 def zmp_from_dcm(dcm_point, dcm_dot, omega) -> np.ndarray:
     """ZMP implied by a DCM trajectory, x_ZMP = ξ − ξ̇/ω (Eq. 1.3.25 solved for the ZMP)."""
-    return _array(dcm_point, "dcm", (2,)) - _array(dcm_dot, "dcm_dot", (2,)) / as_positive(omega, "omega")
+    return as_array(dcm_point, (..., 2), "dcm") - as_array(dcm_dot, (..., 2), "dcm_dot") / as_positive(omega, "omega")

@@ -33,35 +33,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from adherent_lite.checks import as_positive
+from adherent_lite.checks import as_gain, as_planar, as_positive
 
 __all__ = ["DCMController", "ZMPCoMController"]
-
-
-def _gain(value, name: str) -> np.ndarray:
-    try:
-        g = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as err:
-        raise TypeError(f"{name} must be a number or a pair of numbers (per axis); got {type(value).__name__}") from err
-    if g.shape == ():
-        g = np.full(2, float(g))
-    if g.shape != (2,):
-        raise ValueError(f"{name} must be a scalar or a per-axis pair (x, y); got shape {g.shape}")
-    if not np.all(np.isfinite(g)):
-        raise ValueError(f"{name} must be finite; got {value!r}")
-    return g
-
-
-def _planar(x, name: str) -> np.ndarray:
-    try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as err:
-        raise TypeError(f"{name} must be a planar (2,) vector; got {type(x).__name__}") from err
-    if a.shape != (2,):
-        raise ValueError(f"{name} must be a planar (2,) vector; got shape {a.shape}")
-    if not np.isfinite(a).all():
-        raise ValueError(f"{name} must be finite; got {x!r}")
-    return a
 
 
 class DCMController:
@@ -82,8 +56,8 @@ class DCMController:
     def __init__(self, omega, dt, *, kp=1.1, ki=0.0, check_gains=True):
         self.omega = as_positive(omega, "omega")
         self.dt = as_positive(dt, "dt")
-        self.kp = _gain(kp, "kp")
-        self.ki = _gain(ki, "ki")
+        self.kp = as_gain(kp, "kp")
+        self.ki = as_gain(ki, "ki")
         if check_gains:
             if np.any(self.kp <= 1.0):
                 raise ValueError(
@@ -124,9 +98,9 @@ class DCMController:
 
     def step(self, dcm, dcm_ref, dcm_dot_ref) -> np.ndarray:
         """Desired ZMP (2,) from the measured DCM and the reference DCM and DCM velocity (Eq. 6.1.7)."""
-        xi = _planar(dcm, "dcm")
-        xi_ref = _planar(dcm_ref, "dcm_ref")
-        xi_dot_ref = _planar(dcm_dot_ref, "dcm_dot_ref")
+        xi = as_planar(dcm, "dcm")
+        xi_ref = as_planar(dcm_ref, "dcm_ref")
+        xi_dot_ref = as_planar(dcm_dot_ref, "dcm_dot_ref")
         error = xi - xi_ref
         self.integral = self.integral + self.dt * error
         return xi_ref - xi_dot_ref / self.omega + self.kp * error + self.ki * self.integral
@@ -148,8 +122,8 @@ class ZMPCoMController:
     def __init__(self, omega, dt, *, k_com=4.0, k_zmp=1.0, check_gains=True):
         self.omega = as_positive(omega, "omega")
         self.dt = as_positive(dt, "dt")
-        self.k_com = _gain(k_com, "k_com")
-        self.k_zmp = _gain(k_zmp, "k_zmp")
+        self.k_com = as_gain(k_com, "k_com")
+        self.k_zmp = as_gain(k_zmp, "k_zmp")
         if check_gains and (np.any(self.k_zmp <= 0) or np.any(self.k_com <= self.k_zmp)):
             raise ValueError(
                 f"the ZMP-CoM loop (Eq. 6.1.9) is stable iff 0 < k_zmp < k_com on each axis; got k_com={self.k_com}, "
@@ -163,7 +137,7 @@ class ZMPCoMController:
 
     def reset(self, com=None) -> None:
         """Restart the Euler integral of the command (:attr:`com_cmd`) from ``com`` (default: set on the first step)."""
-        self.com_cmd = None if com is None else _planar(com, "com").copy()
+        self.com_cmd = None if com is None else as_planar(com, "com").copy()
 
     def step(self, com, zmp, com_ref, com_dot_ref, zmp_ref) -> np.ndarray:
         """Commanded CoM velocity (2,) from the measured CoM and ZMP and the references (Eq. 6.1.9).
@@ -171,15 +145,15 @@ class ZMPCoMController:
         Also advances :attr:`com_cmd` ← com_cmd + dt · ẋ* (starting from the first measured CoM).
         """
         u = self.command(com=com, zmp=zmp, com_ref=com_ref, com_dot_ref=com_dot_ref, zmp_ref=zmp_ref)
-        start = _planar(com, "com") if self.com_cmd is None else self.com_cmd
+        start = as_planar(com, "com") if self.com_cmd is None else self.com_cmd
         self.com_cmd = start + self.dt * u
         return u
 
     def command(self, com, zmp, com_ref, com_dot_ref, zmp_ref) -> np.ndarray:
         """Eq. (6.1.9) without touching the controller state (affine in ``zmp`` with slope ``k_zmp``)."""
-        x = _planar(com, "com")
-        p = _planar(zmp, "zmp")
-        x_ref = _planar(com_ref, "com_ref")
-        x_dot_ref = _planar(com_dot_ref, "com_dot_ref")
-        p_ref = _planar(zmp_ref, "zmp_ref")
+        x = as_planar(com, "com")
+        p = as_planar(zmp, "zmp")
+        x_ref = as_planar(com_ref, "com_ref")
+        x_dot_ref = as_planar(com_dot_ref, "com_dot_ref")
+        p_ref = as_planar(zmp_ref, "zmp_ref")
         return x_dot_ref - self.k_zmp * (p_ref - p) + self.k_com * (x_ref - x)

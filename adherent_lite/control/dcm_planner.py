@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from adherent_lite.checks import as_positive, as_real
+from adherent_lite.checks import as_planar, as_positive, as_real, as_scalar, as_times
 from adherent_lite.control.footsteps import ContactSchedule, contact_schedule
 from adherent_lite.control.splines import cubic_hermite, eval_piecewise_cubic, piece_index
 from adherent_lite.lip import GRAVITY, omega_from_height
@@ -63,8 +63,9 @@ class DCMTrajectory:
 def time_grid(t_start: float, t_end: float, dt) -> np.ndarray:
     """Uniform samples t_start, t_start + dt, ... up to t_end (included when it falls on the grid)."""
     dt = as_positive(dt, "dt")
-    if not np.isfinite(t_end) or t_end <= t_start:
-        raise ValueError(f"t_end must be finite and later than the plan start {t_start:g}; got {t_end!r}")
+    t_end = as_scalar(t_end, "t_end")
+    if t_end <= t_start:
+        raise ValueError(f"t_end must be later than the plan start {t_start:g}; got {t_end:g}")
     n = int(np.floor((t_end - t_start) / dt + 1e-9)) + 1
     if n < 2:
         raise ValueError(f"dt = {dt:g} is longer than the plan ({t_end - t_start:g} s)")
@@ -105,9 +106,7 @@ class DCMPlan:
         if initial_com is None:
             x0 = start_mid
         else:
-            x0 = np.asarray(initial_com, dtype=float)
-            if x0.shape != (2,) or not np.all(np.isfinite(x0)):
-                raise ValueError(f"initial_com must be a finite (2,) ground-projected CoM; got {initial_com!r}")
+            x0 = as_planar(initial_com, "initial_com")
         self.initial_dcm, self.final_dcm = x0.copy(), final_mid
 
         steps_ = schedule.steps
@@ -191,9 +190,7 @@ class DCMPlan:
 
     def sample(self, t) -> DCMTrajectory:
         """Evaluate the plan at times ``t`` (1D, finite, >= ``t_start``; after ``t_end`` it stays at rest)."""
-        t = np.asarray(t, dtype=float)
-        if t.ndim != 1 or t.size == 0 or not np.all(np.isfinite(t)):
-            raise ValueError(f"t must be a non-empty 1D array of finite times; got shape {t.shape}")
+        t = as_times(t)
         if np.min(t) < self.t_start:
             raise ValueError(f"t must be >= the plan start {self.t_start:g}; got {np.min(t):g}")
         w = self.omega
@@ -232,10 +229,5 @@ def plan_dcm(steps, com_height, dt, *, t_end=None, initial_com=None, alpha_last=
     """
     plan = DCMPlan(steps, com_height, initial_com=initial_com, alpha_last=alpha_last, ds_split=ds_split,
                    final_ds_duration=final_ds_duration, gravity=gravity)
-    end = plan.t_end if t_end is None else t_end
-    try:
-        end = float(end)
-    except (TypeError, ValueError) as err:
-        raise TypeError(f"t_end must be a number; got {type(t_end).__name__}") from err
-    return plan.sample(time_grid(plan.t_start, end, dt))
+    return plan.sample(time_grid(plan.t_start, plan.t_end if t_end is None else t_end, dt))
 

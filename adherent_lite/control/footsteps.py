@@ -20,21 +20,11 @@ from typing import Sequence
 
 import numpy as np
 
-from adherent_lite.checks import as_positive
+from adherent_lite.checks import as_array, as_choice, as_count, as_planar, as_positive, as_scalar
 
 FEET = ("left", "right")
 
 __all__ = ["FEET", "Footstep", "Phase", "ContactSchedule", "contact_schedule", "straight_walk"]
-
-
-def _finite(value, name: str, allow_inf: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as err:
-        raise TypeError(f"{name} must be a number; got {type(value).__name__}") from err
-    if math.isnan(v) or (math.isinf(v) and not (allow_inf and v > 0)):
-        raise ValueError(f"{name} must be finite{' (or +inf)' if allow_inf else ''}; got {value!r}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -57,20 +47,12 @@ class Footstep:
     t_off: float = math.inf
 
     def __post_init__(self):
-        if self.foot not in FEET:
-            raise ValueError(f"foot must be one of {FEET}; got {self.foot!r}")
-        try:
-            pos = np.asarray(self.position, dtype=float)
-        except (TypeError, ValueError) as err:
-            raise TypeError(f"position must be a pair of numbers (x, y); got {self.position!r}") from err
-        if pos.shape != (2,):
-            raise ValueError(f"position must be a pair (x, y); got shape {pos.shape}")
-        if not np.all(np.isfinite(pos)):
-            raise ValueError(f"position must be finite; got {self.position!r}")
+        as_choice(self.foot, "foot", FEET)
+        pos = as_planar(self.position, "position")
         object.__setattr__(self, "position", (float(pos[0]), float(pos[1])))
-        object.__setattr__(self, "yaw", _finite(self.yaw, "yaw"))
-        t_on = _finite(self.t_on, "t_on")
-        t_off = _finite(self.t_off, "t_off", allow_inf=True)
+        object.__setattr__(self, "yaw", as_scalar(self.yaw, "yaw"))
+        t_on = as_scalar(self.t_on, "t_on")
+        t_off = as_scalar(self.t_off, "t_off", allow_inf=True)
         if not t_off > t_on:
             raise ValueError(f"t_off must be later than t_on; got t_on = {t_on}, t_off = {t_off}")
         object.__setattr__(self, "t_on", t_on)
@@ -83,7 +65,7 @@ class Footstep:
 
     def active(self, t) -> np.ndarray:
         """True where t_on <= t < t_off."""
-        t = np.asarray(t, dtype=float)
+        t = as_array(t, (...,), "t")
         return (t >= self.t_on) & (t < self.t_off)
 
 
@@ -119,8 +101,7 @@ class ContactSchedule:
 
     def foot_contacts(self, foot: str) -> tuple[int, ...]:
         """Indices of ``foot``'s contacts, in time order."""
-        if foot not in FEET:
-            raise ValueError(f"foot must be one of {FEET}; got {foot!r}")
+        as_choice(foot, "foot", FEET)
         idx = [i for i, s in enumerate(self.steps) if s.foot == foot]
         return tuple(sorted(idx, key=lambda i: self.steps[i].t_on))
 
@@ -214,21 +195,20 @@ def straight_walk(n_steps: int, *, step_length=0.1, step_width=0.16, ss_duration
     >>> [(s.foot, s.position, s.t_on, s.t_off) for s in straight_walk(2, ss_duration=1.0, ds_duration=0.5)]
     [('left', (0.0, 0.08), 0.0, 2.0), ('left', (0.1, 0.08), 3.0, inf), ('right', (0.0, -0.08), 0.0, 0.5), ('right', (0.1, -0.08), 1.5, inf)]
     """
-    if not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
-        raise ValueError(f"n_steps must be a positive integer; got {n_steps!r}")
-    if first_foot not in FEET:
-        raise ValueError(f"first_foot must be one of {FEET}; got {first_foot!r}")
+    n_steps = as_count(n_steps, "n_steps")
+    as_choice(first_foot, "first_foot", FEET)
     ss_duration, ds_duration = as_positive(ss_duration, "ss_duration"), as_positive(ds_duration, "ds_duration")
-    t0_ds = ds_duration if initial_ds_duration is None else initial_ds_duration
-    x0, y0 = (float(v) for v in start)
-    half = 0.5 * float(step_width)
+    t0_ds = ds_duration if initial_ds_duration is None else as_positive(initial_ds_duration, "initial_ds_duration")
+    x0, y0 = as_planar(start, "start")
+    step_length = as_scalar(step_length, "step_length")
+    half = 0.5 * as_scalar(step_width, "step_width")
     side = {"left": half, "right": -half}
     contacts = {foot: [[x0, 0.0, math.inf]] for foot in FEET}
     t, foot = float(t0_ds), first_foot
     for i in range(1, n_steps + 1):
         contacts[foot][-1][2] = t
-        x = x0 + (i if i < n_steps else i - 1) * float(step_length)
+        x = float(x0 + (i if i < n_steps else i - 1) * step_length)
         contacts[foot].append([x, t + ss_duration, math.inf])
         t += ss_duration + ds_duration
         foot = "left" if foot == "right" else "right"
-    return [Footstep(f, (x, y0 + side[f]), 0.0, a, b) for f in FEET for x, a, b in contacts[f]]
+    return [Footstep(f, (x, float(y0 + side[f])), 0.0, a, b) for f in FEET for x, a, b in contacts[f]]

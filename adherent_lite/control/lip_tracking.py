@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from adherent_lite.checks import as_array, as_planar, as_scalar
 from adherent_lite.control.controllers import DCMController, ZMPCoMController
 from adherent_lite.control.dcm_planner import DCMTrajectory
 from adherent_lite.lip import lip_step
@@ -47,17 +48,6 @@ class LIPTrackingResult:
     dcm_error: np.ndarray
 
 
-def _per_sample(value, n: int, name: str) -> np.ndarray:
-    if value is None:
-        return np.zeros((n, 2))
-    a = np.asarray(value, dtype=float)
-    if a.shape == (2,):
-        a = np.broadcast_to(a, (n, 2))
-    if a.shape != (n, 2) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be a finite (2,) or ({n}, 2) array; got shape {a.shape}")
-    return a
-
-
 def simulate_lip_tracking(traj: DCMTrajectory, *, dcm_controller: DCMController | None = None,
                           zmp_com_controller: ZMPCoMController | None = None, pushes=(),
                           zmp_disturbance=None, initial_com=None, initial_com_dot=None) -> LIPTrackingResult:
@@ -79,24 +69,25 @@ def simulate_lip_tracking(traj: DCMTrajectory, *, dcm_controller: DCMController 
             raise TypeError(f"{name} must be a {cls.__name__}; got {type(ctrl).__name__}")
         if abs(ctrl.dt - dt) > 1e-9:
             raise ValueError(f"{name}.dt = {ctrl.dt:g} differs from the plan sample time {dt:g}")
-    disturbance = _per_sample(zmp_disturbance, n, "zmp_disturbance")
+    if zmp_disturbance is None:
+        disturbance = np.zeros((n, 2))
+    else:
+        disturbance = np.broadcast_to(as_array(zmp_disturbance, [(2,), (n, 2)], "zmp_disturbance"), (n, 2))
     kicks = np.zeros((n, 2))
-    for item in pushes:
+    for i, item in enumerate(pushes):
         try:
             t_push, dv = item
-            dv = np.asarray(dv, dtype=float)
-            t_push = float(t_push)
         except (TypeError, ValueError) as err:
             raise ValueError(f"pushes must be (time, (dvx, dvy)) pairs; got {item!r}") from err
-        if dv.shape != (2,) or not np.all(np.isfinite(dv)) or not np.isfinite(t_push):
-            raise ValueError(f"pushes must be (time, (dvx, dvy)) pairs of finite numbers; got {item!r}")
+        t_push = as_scalar(t_push, f"pushes[{i}] time")
+        dv = as_planar(dv, f"pushes[{i}] velocity change")
         k = int(np.searchsorted(traj.t, t_push - 1e-9))
         if k >= n:
             raise ValueError(f"push time {t_push:g} is after the end of the plan ({traj.t[-1]:g})")
         kicks[k] += dv
 
-    x = traj.com[0].copy() if initial_com is None else _per_sample(initial_com, 1, "initial_com")[0].copy()
-    v = traj.com_dot[0].copy() if initial_com_dot is None else _per_sample(initial_com_dot, 1, "initial_com_dot")[0].copy()
+    x = traj.com[0].copy() if initial_com is None else as_planar(initial_com, "initial_com")
+    v = traj.com_dot[0].copy() if initial_com_dot is None else as_planar(initial_com_dot, "initial_com_dot")
     com, com_dot, zmp, zmp_cmd = (np.empty((n, 2)) for _ in range(4))
     com_dot_cmd = np.empty((n, 2)) if zmp_com_controller is not None else None
     if dcm_controller is not None:

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from adherent_lite.checks import as_array, as_positive
+
 __all__ = ["cubic_hermite", "eval_piecewise_cubic", "piece_index"]
 
 
@@ -21,10 +23,8 @@ def cubic_hermite(p0, v0, p1, v1, duration) -> np.ndarray:
     >>> cubic_hermite([0.0], [0.0], [1.0], [0.0], 2.0)[:, 0]
     array([ 0.  ,  0.  ,  0.75, -0.25])
     """
-    p0, v0, p1, v1 = (np.atleast_1d(np.asarray(x, dtype=float)) for x in (p0, v0, p1, v1))
-    T = float(duration)
-    if not T > 0:
-        raise ValueError(f"duration must be positive; got {duration}")
+    p0, v0, p1, v1 = (np.atleast_1d(as_array(x, (...,), name)) for x, name in zip((p0, v0, p1, v1), ("p0", "v0", "p1", "v1")))
+    T = as_positive(duration, "duration")
     delta = p1 - p0
     a2 = (3.0 * delta - (2.0 * v0 + v1) * T) / T**2
     a3 = (-2.0 * delta + (v0 + v1) * T) / T**3

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from adherent_lite.checks import as_positive
+from adherent_lite.checks import as_array, as_positive, as_real, as_times
 from adherent_lite.control.footsteps import FEET, contact_schedule
 from adherent_lite.control.splines import cubic_hermite, eval_piecewise_cubic
 
@@ -39,7 +39,7 @@ def time_law(tau, duration) -> tuple[np.ndarray, np.ndarray]:
     ([0.0, 0.5, 1.0], [0.0, 1.5, 0.0])
     """
     T = as_positive(duration, "duration")
-    r = np.clip(np.asarray(tau, dtype=float) / T, 0.0, 1.0)
+    r = np.clip(as_array(tau, (...,), "tau") / T, 0.0, 1.0)
     return 3 * r**2 - 2 * r**3, (6 * r - 6 * r**2) / T
 
 
@@ -93,15 +93,9 @@ def plan_swing_feet(steps, t, *, height=0.025, apex_ratio=0.4) -> dict[str, Foot
     [[0.0, -0.08, 0.0], [0.0704, -0.08, 0.025], [0.2, -0.08, 0.0]]
     """
     schedule = contact_schedule(steps)
-    h = float(height)
-    if not np.isfinite(h) or h < 0:
-        raise ValueError(f"height must be a finite number >= 0; got {height!r}")
-    r = float(apex_ratio)
-    if not 0.0 < r < 1.0:
-        raise ValueError(f"apex_ratio must be in (0, 1); got {apex_ratio!r}")
-    t = np.asarray(t, dtype=float)
-    if t.ndim != 1 or t.size == 0 or not np.all(np.isfinite(t)):
-        raise ValueError(f"t must be a non-empty 1D array of finite times; got shape {t.shape}")
+    h = as_positive(height, "height", allow_zero=True)
+    r = as_real(apex_ratio, "apex_ratio", low=0, high=1, low_open=True, high_open=True)
+    t = as_times(t)
 
     out = {}
     for foot in FEET:
