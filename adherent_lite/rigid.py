@@ -57,23 +57,13 @@ __all__ = [
     "transform_derivative", "point_velocity",
 ]
 
+_POINTS = [(3,), ("N", 3)]  # one point or N of them
 _SERIES_THRESHOLD = 1e-2  # below this rotation angle, use Taylor series for the SE(3) coefficients
 
 
 # --------------------------------------------------------------------------------------------
 # input validation
 # --------------------------------------------------------------------------------------------
-
-
-def _as_points(points, name: str = "points") -> np.ndarray:
-    """Convert to a finite float array of shape (3,) or (N, 3)."""
-    try:
-        pts = np.asarray(points, dtype=float)
-    except (TypeError, ValueError) as err:
-        raise TypeError(f"{name} must be a numeric array of shape (3,) or (N, 3); got {type(points).__name__}") from err
-    if pts.ndim not in (1, 2) or pts.shape[-1] != 3:
-        raise ValueError(f"{name} must have shape (3,) or (N, 3); got {pts.shape}")
-    return as_array(pts, pts.shape, name)
 
 
 def _check_representation(representation, name: str) -> str:
@@ -163,14 +153,7 @@ def hat(x) -> np.ndarray:
     >>> hat([1.0, 2.0, 3.0]) @ np.array([0.0, 0.0, 1.0])
     array([ 2., -1.,  0.])
     """
-    try:
-        x = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as err:
-        raise TypeError(f"hat expects a numeric 3-vector or 6-vector; got {type(x).__name__}") from err
-    if x.shape not in ((3,), (6,)):
-        raise ValueError(f"hat expects a 3-vector or a 6-vector [v; omega]; got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError("hat expects a finite vector; got NaN or inf")
+    x = as_array(x, [(3,), (6,)], "x", what="a 3-vector or a 6-vector [v; omega]")
     if x.shape == (3,):
         return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
     out = np.zeros((4, 4))
@@ -188,14 +171,7 @@ def vee(X, tol: float = 1e-9) -> np.ndarray:
     >>> vee(hat([1.0, 2.0, 3.0]))
     array([1., 2., 3.])
     """
-    try:
-        X = np.asarray(X, dtype=float)
-    except (TypeError, ValueError) as err:
-        raise TypeError(f"vee expects a numeric 3x3 or 4x4 matrix; got {type(X).__name__}") from err
-    if X.shape not in ((3, 3), (4, 4)):
-        raise ValueError(f"vee expects a 3x3 or 4x4 matrix; got shape {X.shape}")
-    if not np.all(np.isfinite(X)):
-        raise ValueError("vee expects a finite matrix; got NaN or inf")
+    X = as_array(X, [(3, 3), (4, 4)], "X", what="a 3x3 or 4x4 matrix")
     scale = max(1.0, float(np.max(np.abs(X))))
     if X.shape == (3, 3):
         if np.max(np.abs(X + X.T)) > tol * scale:
@@ -317,9 +293,7 @@ def axis_rotation(axis: str, angle) -> np.ndarray:
     """
     if axis not in _AXIS_INDEX:
         raise ValueError(f"axis must be 'x', 'y' or 'z'; got {axis!r}")
-    angle = np.asarray(angle, dtype=float)
-    if not np.all(np.isfinite(angle)):
-        raise ValueError("angle must be finite; got NaN or inf")
+    angle = as_array(angle, (...,), "angle")
     i = _AXIS_INDEX[axis]
     j, k = (i + 1) % 3, (i + 2) % 3
     c, s = np.cos(angle), np.sin(angle)
@@ -379,7 +353,7 @@ def transform_points(H, points) -> np.ndarray:
     array([1., 1., 0.])
     """
     H = as_transform(H)
-    return _as_points(points) @ H[:3, :3].T + H[:3, 3]
+    return as_array(points, _POINTS, "points") @ H[:3, :3].T + H[:3, 3]
 
 
 def inverse_transform(H) -> np.ndarray:
@@ -627,4 +601,4 @@ def point_velocity(H, H_dot, points, tol: float = DERIVATIVE_TOL) -> np.ndarray:
            [0., 1., 0.]])
     """
     v = right_trivialized_velocity(H, H_dot, tol=tol)
-    return v[:3] + np.cross(v[3:], _as_points(points))
+    return v[:3] + np.cross(v[3:], as_array(points, _POINTS, "points"))

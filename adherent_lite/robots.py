@@ -180,11 +180,9 @@ class ICub:
         """All joints at zero (iCub's zero pose: straight legs, arms down)."""
         return np.zeros(self.n_joints)
 
-    def random_joints(self, rng: np.random.Generator) -> np.ndarray:
-        """Joint positions drawn uniformly within the joint limits."""
-        if not isinstance(rng, np.random.Generator):
-            raise TypeError("rng must be a numpy.random.Generator (e.g. np.random.default_rng(0))")
-        return rng.uniform(self.lower_limits, self.upper_limits)
+    def random_joints(self, seed: int | np.random.Generator) -> np.ndarray:
+        """Joint positions drawn uniformly within the joint limits (same int seed, same joints)."""
+        return checks.as_rng(seed).uniform(self.lower_limits, self.upper_limits)
 
     def q_pin(self, H_base, s) -> np.ndarray:
         """pinocchio configuration ``[p, quaternion (x, y, z, w), s]`` (39,) from ᴵH_B and s."""

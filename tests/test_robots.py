@@ -53,6 +53,9 @@ def test_mass_and_limits(robot):
     s = robot.random_joints(np.random.default_rng(0))
     assert np.all((s >= robot.lower_limits) & (s <= robot.upper_limits))
     np.testing.assert_array_equal(s, robot.random_joints(np.random.default_rng(0)))
+    np.testing.assert_array_equal(s, robot.random_joints(0))  # an int seed is the same stream
+    with pytest.raises(TypeError, match="seed must be a non-negative integer"):
+        robot.random_joints(-1)
 
 
 def test_unknown_names_raise(robot):

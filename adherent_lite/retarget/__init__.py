@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from adherent_lite import checks
 from adherent_lite.retarget.base import BaseMotion, feasible_base, wbgr_base
 from adherent_lite.retarget.metrics import (joint_limit_violations, orientation_error_summary, support_sliding,
                                             swaying)
@@ -39,8 +40,7 @@ def retarget(motion, robot, *, base: str = "feasible", calibration: Calibration 
     """
     from tqdm import tqdm
 
-    if base not in BASE_METHODS:
-        raise ValueError(f"base must be one of {BASE_METHODS}; got {base!r}")
+    checks.as_choice(base, "base", BASE_METHODS)
     if motion.n_frames < 2:
         raise ValueError("motion must have at least 2 frames")
     calibration = Calibration.from_motion(motion, robot) if calibration is None else calibration

@@ -83,14 +83,8 @@ class SoleKinematics:
 
 
 def _check_inputs(robot, base_rotations, joint_positions) -> tuple[np.ndarray, np.ndarray]:
-    R = np.asarray(base_rotations, dtype=float)
-    s = np.asarray(joint_positions, dtype=float)
-    if R.ndim != 3 or R.shape[1:] != (3, 3):
-        raise ValueError(f"base_rotations must have shape (N, 3, 3); got {R.shape}")
-    if s.shape != (R.shape[0], robot.n_joints):
-        raise ValueError(f"joint_positions must have shape ({R.shape[0]}, {robot.n_joints}); got {s.shape}")
-    if not (np.all(np.isfinite(R)) and np.all(np.isfinite(s))):
-        raise ValueError("base_rotations and joint_positions must be finite")
+    R = checks.as_array(base_rotations, ("N", 3, 3), "base_rotations")
+    s = checks.as_array(joint_positions, (R.shape[0], robot.n_joints), "joint_positions")
     for k in (0, R.shape[0] - 1):
         rigid.as_rotation(R[k], f"base_rotations[{k}]", tol=1e-5)
     return R, s
@@ -106,8 +100,7 @@ def feasible_base(robot, base_rotations, joint_positions, initial_xy=(0.0, 0.0),
     """
     R, s = _check_inputs(robot, base_rotations, joint_positions)
     initial_xy = checks.as_array(initial_xy, (2,), "initial_xy")
-    if not (switch_tolerance >= 0 and np.isfinite(switch_tolerance)):
-        raise ValueError(f"switch_tolerance must be finite and >= 0; got {switch_tolerance}")
+    switch_tolerance = checks.as_positive(switch_tolerance, "switch_tolerance", allow_zero=True)
     kin = SoleKinematics(robot)
     N = R.shape[0]
     positions = np.zeros((N, 3))
@@ -141,9 +134,7 @@ def wbgr_base(robot, pelvis_positions, base_rotations, joint_positions, initial_
     lowest one at each frame (no hysteresis), and ``contact_points`` is where it actually is.
     """
     R, s = _check_inputs(robot, base_rotations, joint_positions)
-    P = np.asarray(pelvis_positions, dtype=float)
-    if P.shape != (R.shape[0], 3) or not np.all(np.isfinite(P)):
-        raise ValueError(f"pelvis_positions must be finite with shape ({R.shape[0]}, 3); got {P.shape}")
+    P = checks.as_array(pelvis_positions, (R.shape[0], 3), "pelvis_positions")
     kin = SoleKinematics(robot)
     rel = np.array([kin.relative_vertices(R[k], s[k]) for k in range(R.shape[0])])
     xy0 = P[0, :2] if initial_xy is None else checks.as_array(initial_xy, (2,), "initial_xy")

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from adherent_lite.checks import as_times
 from adherent_lite.retarget.wbgr import TARGET_LINKS
 
 FORMAT_VERSION = 1
@@ -59,9 +60,7 @@ class RetargetedTrajectory:
     metadata: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        t = np.asarray(self.t, dtype=float)
-        if t.ndim != 1 or t.size < 1 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-            raise ValueError(f"t must be a finite, strictly increasing 1-D array; got shape {t.shape}")
+        t = as_times(self.t, increasing=True)
         N = t.size
         s = np.asarray(self.joint_positions, dtype=float)
         n = s.shape[1] if s.ndim == 2 else -1

@@ -167,27 +167,21 @@ class OrientationIK:
                  max_iterations: int = 20, tolerance: float = 1e-4, solver: str = "osqp"):
         import pinocchio as pin
 
-        if solver not in SOLVERS:
-            raise ValueError(f"solver must be one of {SOLVERS}; got {solver!r}")
-        self.robot, self.links, self.solver = robot, tuple(links), solver
+        self.robot, self.links, self.solver = robot, tuple(links), checks.as_choice(solver, "solver", SOLVERS)
         for link in self.links:
             robot.check_frame(link)
         weights = dict(weights or {})
         unknown = sorted(set(weights) - set(self.links))
         if unknown:
             raise ValueError(f"weights names links that are not targets: {unknown}; targets are {self.links}")
-        w = np.array([float(weights.get(link, 1.0)) for link in self.links])
-        if np.any(~np.isfinite(w)) or np.any(w < 0):
-            raise ValueError(f"weights must be finite and non-negative; got {dict(zip(self.links, w))}")
-        if not (damping >= 0 and np.isfinite(damping)):
-            raise ValueError(f"damping must be finite and >= 0; got {damping}")
-        if not (tolerance > 0 and np.isfinite(tolerance)):
-            raise ValueError(f"tolerance must be positive; got {tolerance}")
-        if not (isinstance(max_iterations, (int, np.integer)) and max_iterations >= 1):
-            raise ValueError(f"max_iterations must be a positive integer; got {max_iterations!r}")
-        self.weights, self.damping = w, float(damping)
+        w = np.array([checks.as_positive(weights.get(link, 1.0), f"weights[{link!r}]", allow_zero=True)
+                      for link in self.links])
+        damping = checks.as_positive(damping, "damping", allow_zero=True)
+        tolerance = checks.as_positive(tolerance, "tolerance")
+        max_iterations = checks.as_count(max_iterations, "max_iterations")
+        self.weights, self.damping = w, damping
         self.qp_calls = 0
-        self.max_iterations, self.tolerance = int(max_iterations), float(tolerance)
+        self.max_iterations, self.tolerance = max_iterations, tolerance
         self._pin, self.model, self.data = pin, robot.model, robot.new_data()
         frames = [self.model.frames[robot.frame_id(link)] for link in self.links]
         self._joint_ids = [f.parentJoint for f in frames]
@@ -253,9 +247,8 @@ class OrientationIK:
 
         Returns (s, orientation error angles (n_links,) [rad], iterations). ``s`` is within limits.
         """
-        targets = np.asarray(targets, dtype=float)
-        if targets.shape != (len(self.links), 3, 3) or not np.all(np.isfinite(targets)):
-            raise ValueError(f"targets must be finite with shape ({len(self.links)}, 3, 3); got {targets.shape}")
+        n = len(self.links)
+        targets = checks.as_array(targets, (n, 3, 3), "targets", what=f"finite with shape ({n}, 3, 3)")
         R_base = rigid.as_rotation(R_base, "R_base", tol=1e-5)
         s = np.clip(self.robot.check_joints(s0, "s0"), self.lower, self.upper)
         targets_joint = targets @ np.swapaxes(self._placements, 1, 2)

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from adherent_lite.checks import as_array, as_positive, as_times
+
 DEFAULT_MESH_CELL = 0.006  # metres: vertex-clustering cell for the iCub meshes (273 k -> 81 k faces, ~2.5 MB of HTML)
 
 
@@ -71,8 +73,7 @@ class StaticScene:
         from adherent_lite.rigid import as_transform
 
         meshcat, _ = _meshcat()
-        if fps <= 0:
-            raise ValueError(f"fps must be positive; got {fps}")
+        fps = as_positive(fps, "fps")
         animation = meshcat.animation.Animation(default_framerate=fps)
         for path, poses in transforms.items():
             node = _PathHolder(self._path(path))
@@ -194,18 +195,16 @@ def robot_animation(robot, times, H_base_traj, s_traj, scene: StaticScene | None
 
     ``times`` (T,) must be uniformly spaced; it sets the playback rate.
     """
-    times = np.asarray(times, dtype=float)
-    H_base_traj = np.asarray(H_base_traj, dtype=float)
-    s_traj = np.asarray(s_traj, dtype=float)
-    T = times.shape[0] if times.ndim == 1 else -1
+    times = as_times(times, "times", increasing=True)
+    H_base_traj = as_array(H_base_traj, (...,), "H_base_traj")
+    s_traj = as_array(s_traj, (...,), "s_traj")
+    T = times.size
     if T < 2 or H_base_traj.shape != (T, 4, 4) or s_traj.shape != (T, robot.n_joints):
         raise ValueError(f"expected times (T,), H_base_traj (T, 4, 4), s_traj (T, {robot.n_joints}) with T >= 2; "
                          f"got {times.shape}, {H_base_traj.shape}, {s_traj.shape}")
-    if not np.all(np.isfinite(times)) or not np.all(np.isfinite(s_traj)):
-        raise ValueError("times and s_traj must be finite")
     dt = np.diff(times)
-    if np.any(dt <= 0) or np.ptp(dt) > 1e-6 * max(1.0, dt.mean()):
-        raise ValueError("times must be strictly increasing and uniformly spaced")
+    if np.ptp(dt) > 1e-6 * max(1.0, dt.mean()):
+        raise ValueError("times must be uniformly spaced (one keyframe per period)")
     scene = robot_scene(robot, H_base_traj[0], s_traj[0], scene, prefix, mesh_cell, color, ground)
     geometry = _RobotGeometry(robot)
     paths = geometry.names(prefix)

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from adherent_lite.checks import as_array
+
 
 def read_stl(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """Read an STL file into (vertices (V, 3), faces (F, 3)) with shared vertices merged.
@@ -57,12 +59,8 @@ def decimate(vertices: np.ndarray, faces: np.ndarray, cell: float) -> tuple[np.n
     >>> decimate(v, f, cell=0.1)[1].shape
     (1, 3)
     """
-    vertices = np.asarray(vertices, dtype=float)
-    faces = np.asarray(faces)
-    if vertices.ndim != 2 or vertices.shape[1] != 3:
-        raise ValueError(f"vertices must have shape (V, 3); got {vertices.shape}")
-    if faces.ndim != 2 or faces.shape[1] != 3:
-        raise ValueError(f"faces must have shape (F, 3); got {faces.shape}")
+    vertices = as_array(vertices, ("V", 3), "vertices")
+    faces = as_array(faces, ("F", 3), "faces").astype(np.int64)
     if not cell > 0:
         raise ValueError(f"cell must be positive; got {cell}")
     keys = np.floor(vertices / cell).astype(np.int64)
