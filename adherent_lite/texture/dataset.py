@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from adherent_lite.checks import as_count, as_rng
+from adherent_lite.checks import as_array, as_count, as_real, as_rng
 from adherent_lite.texture.layout import N_TAXELS, PalmLayout, check_images, frames_to_images, images_to_frames
 
 CLASSES = ("plain", "rough")
@@ -129,7 +129,7 @@ class ContactDataset:
         return ContactDataset(self.images[keep], self.labels[keep], self.contact_ids[keep])
 
 
-def split_by_contact(data: ContactDataset, test_fraction: float = 0.2, seed=0) -> tuple[ContactDataset, ContactDataset]:
+def split_by_contact(data: ContactDataset, test_fraction: float = 0.2, seed: int | np.random.Generator = 0) -> tuple[ContactDataset, ContactDataset]:
     """Split into (train, test) by whole contacts, stratified by class.
 
     ``round(test_fraction * n_c)`` contacts of each class c go to the test set (at least one per
@@ -144,8 +144,7 @@ def split_by_contact(data: ContactDataset, test_fraction: float = 0.2, seed=0) -
     """
     if not isinstance(data, ContactDataset):
         raise TypeError(f"data must be a ContactDataset; got {type(data).__name__}")
-    if isinstance(test_fraction, bool) or not np.isscalar(test_fraction) or not 0 < float(test_fraction) < 1:
-        raise ValueError(f"test_fraction must be a number in (0, 1); got {test_fraction!r}")
+    test_fraction = as_real(test_fraction, "test_fraction", low=0, high=1, low_open=True, high_open=True)
     rng = as_rng(seed)
     contacts, labels = data.contacts, data.contact_labels
     test = []
@@ -153,7 +152,7 @@ def split_by_contact(data: ContactDataset, test_fraction: float = 0.2, seed=0) -
         ids = contacts[labels == c]
         if ids.size < 2:
             raise ValueError(f"split_by_contact needs at least 2 {CLASSES[c]} contacts; got {ids.size}")
-        n_test = min(max(1, int(round(float(test_fraction) * ids.size))), ids.size - 1)
+        n_test = min(max(1, int(round(test_fraction * ids.size))), ids.size - 1)
         test.extend(rng.choice(ids, size=n_test, replace=False).tolist())
     test = np.sort(np.array(test))
     return data.select(np.setdiff1d(contacts, test)), data.select(test)
@@ -170,13 +169,8 @@ def segment_contacts(frames, norm_threshold: float = 15.0, min_length: int = 15)
     >>> segment_contacts(s).tolist()
     [[5, 25]]
     """
-    frames = np.asarray(frames, dtype=np.float64)
-    if frames.ndim != 2 or frames.shape[1] != N_TAXELS:
-        raise ValueError(f"frames must have shape (T, {N_TAXELS}); got {frames.shape}")
-    if not np.all(np.isfinite(frames)):
-        raise ValueError("frames must be finite")
-    if isinstance(norm_threshold, bool) or not np.isscalar(norm_threshold) or not float(norm_threshold) > 0:
-        raise ValueError(f"norm_threshold must be a positive number; got {norm_threshold!r}")
+    frames = as_array(frames, ("T", N_TAXELS), "frames")
+    norm_threshold = as_real(norm_threshold, "norm_threshold", low=0, low_open=True)
     min_length = as_count(min_length, "min_length", minimum=0)
     on = np.linalg.norm(frames, axis=1) > norm_threshold
     edges = np.diff(np.concatenate([[0], on.astype(np.int8), [0]]))

@@ -39,6 +39,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from adherent_lite.checks import as_choice, as_real
+
 N_TAXELS = 48
 """Taxels of one iCub palm (thesis Fig. A.1b)."""
 
@@ -98,8 +100,7 @@ def palm_layout(hand: str = "left") -> PalmLayout:
     >>> palm_layout("right").pixels[0].tolist()   # right-hand taxel 0 (channel 96)
     [0, 9]
     """
-    if hand not in HANDS:
-        raise ValueError(f"hand must be one of {HANDS}; got {hand!r}")
+    as_choice(hand, "hand", HANDS)
     table = np.array(_PIXELS)
     column = 4 if hand == "left" else 5
     order = np.argsort(table[:, column])
@@ -114,11 +115,12 @@ def palm_layout(hand: str = "left") -> PalmLayout:
 
 def palm_ascii(layout: PalmLayout | None = None) -> str:
     """The skin mask as text: ``#`` for a taxel pixel, ``.`` for padding."""
-    mask = _check_layout(layout).mask
+    mask = check_layout(layout).mask
     return "\n".join("".join("#" if v else "." for v in row) for row in mask)
 
 
-def _check_layout(layout) -> PalmLayout:
+def check_layout(layout) -> PalmLayout:
+    """``layout`` itself if it is a :class:`PalmLayout`; None gives the left palm's."""
     if layout is None:
         return palm_layout("left")
     if not isinstance(layout, PalmLayout):
@@ -158,7 +160,7 @@ def check_images(images, name: str = "images", layout: PalmLayout | None = None)
     range or a non-zero pixel outside the skin.
     """
     arr = _check_readings(images, name, IMAGE_SHAPE, "image")
-    pad = arr[:, ~_check_layout(layout).mask]
+    pad = arr[:, ~check_layout(layout).mask]
     if pad.any():
         n_bad = int(np.count_nonzero(pad.any(axis=1)))
         raise ValueError(
@@ -172,7 +174,7 @@ def frames_to_images(frames, layout: PalmLayout | None = None) -> np.ndarray:
 
     The inverse of :func:`images_to_frames`. Pixels outside the skin are 0 (thesis Fig. A.3).
     """
-    layout = _check_layout(layout)
+    layout = check_layout(layout)
     frames = _check_readings(frames, "frames", (N_TAXELS,), "frame")
     images = np.zeros((frames.shape[0], *IMAGE_SHAPE), dtype=np.uint8)
     images[:, layout.pixels[:, 0], layout.pixels[:, 1]] = frames
@@ -181,7 +183,7 @@ def frames_to_images(frames, layout: PalmLayout | None = None) -> np.ndarray:
 
 def images_to_frames(images, layout: PalmLayout | None = None) -> np.ndarray:
     """Read the 48 taxels (N, 48) back out of palm images (N, 9, 11), in channel order 96 … 143."""
-    layout = _check_layout(layout)
+    layout = check_layout(layout)
     images = check_images(images, "images", layout)
     return images[:, layout.pixels[:, 0], layout.pixels[:, 1]].copy()
 
@@ -214,8 +216,7 @@ def activation_stats(images, threshold: float = 30.0) -> ActivationStats:
     from scipy import ndimage
 
     images = check_images(images, "images")
-    if isinstance(threshold, bool) or not np.isscalar(threshold) or not np.isfinite(threshold) or not 0 < threshold <= 255:
-        raise ValueError(f"threshold must be a number in (0, 255]; got {threshold!r}")
+    threshold = as_real(threshold, "threshold", low=0, high=255, low_open=True)
     active = images >= threshold
     eight = np.ones((3, 3), dtype=bool)
     n_blobs = np.array([ndimage.label(a, structure=eight)[1] for a in active], dtype=np.int64)

@@ -40,7 +40,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from adherent_lite.checks import as_count
+from adherent_lite.checks import as_count, as_real
 from adherent_lite.texture.layout import IMAGE_SHAPE
 
 CONV_WIDTHS_FULL = (96, 256, 512, 1024, 1024)
@@ -67,8 +67,7 @@ class TextureNet(nn.Module):
     def __init__(self, width_divisor: int = 32, dropout: float = 0.5):
         super().__init__()
         width_divisor = as_count(width_divisor, "width_divisor")
-        if isinstance(dropout, bool) or not isinstance(dropout, (int, float)) or not 0.0 <= dropout < 1.0:
-            raise ValueError(f"dropout must be a probability in [0, 1); got {dropout!r}")
+        dropout = as_real(dropout, "dropout", low=0, high=1, high_open=True)
         convs = [max(1, w // width_divisor) for w in CONV_WIDTHS_FULL]
         fcs = [max(1, w // width_divisor) for w in FC_WIDTHS_FULL]
         self.width_divisor = width_divisor

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from adherent_lite.texture.dataset import CLASSES, ContactDataset
-from adherent_lite.texture.layout import PalmLayout, _check_layout, check_images
+from adherent_lite.texture.layout import PalmLayout, check_layout, check_images
 from adherent_lite.texture.train import Metrics, TrainingHistory
 
 
@@ -40,7 +40,7 @@ def _skin_outline(ax, mask: np.ndarray, color: str = "red") -> None:
 
 def plot_palm_image(ax, image, layout: PalmLayout | None = None, title: str | None = None, outline: bool = True):
     """One palm frame as a 9×11 grayscale image (white = high pressure, padding black), Fig. A.3."""
-    layout = _check_layout(layout)
+    layout = check_layout(layout)
     image = check_images(np.asarray(image)[None], "image", layout)[0]
     ax.imshow(image, cmap="gray", vmin=0, vmax=255, interpolation="nearest")
     if outline:
@@ -54,7 +54,7 @@ def plot_palm_image(ax, image, layout: PalmLayout | None = None, title: str | No
 
 def plot_palm_layout(ax_mm, ax_img, layout: PalmLayout | None = None):
     """Taxel centres on the palm in mm with their channel (Fig. A.1b) and their pixels in the image."""
-    layout = _check_layout(layout)
+    layout = check_layout(layout)
     x, y = layout.positions_mm.T
     ax_mm.scatter(x, y, s=260, c="tab:red", alpha=0.35)
     for k, (xi, yi) in enumerate(zip(x, y)):

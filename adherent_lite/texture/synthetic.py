@@ -45,13 +45,11 @@ True
 
 from __future__ import annotations
 
-import numbers
-
 import numpy as np
 
 from adherent_lite.checks import as_count, as_real, as_rng
 from adherent_lite.texture.dataset import ContactDataset
-from adherent_lite.texture.layout import PalmLayout, _check_layout, frames_to_images
+from adherent_lite.texture.layout import PalmLayout, check_layout, frames_to_images
 
 SKIN_SPREAD_MM = 1.2
 """Std of the Gaussian blur of the elastomer cover over the taxels (mm)."""
@@ -86,12 +84,10 @@ def _check_frames_range(frames_per_contact) -> tuple[int, int]:
         lo, hi = frames_per_contact
     except (TypeError, ValueError):
         raise TypeError(f"frames_per_contact must be a pair (min, max) of integers; got {frames_per_contact!r}") from None
-    for v in (lo, hi):
-        if isinstance(v, bool) or not isinstance(v, numbers.Integral):
-            raise TypeError(f"frames_per_contact must be a pair of integers; got {frames_per_contact!r}")
-    if not 1 <= lo <= hi:
+    lo, hi = as_count(lo, "frames_per_contact[0]"), as_count(hi, "frames_per_contact[1]")
+    if lo > hi:
         raise ValueError(f"frames_per_contact must satisfy 1 <= min <= max; got {frames_per_contact!r}")
-    return int(lo), int(hi)
+    return lo, hi
 
 
 def _rotations(phi: np.ndarray) -> np.ndarray:
@@ -167,7 +163,7 @@ def _one_contact(rng: np.random.Generator, rough: bool, positions: np.ndarray, n
 
 def synthetic_contacts(
     n_per_class: int = 150,
-    seed=0,
+    seed: int | np.random.Generator = 0,
     frames_per_contact: tuple[int, int] = (4, 12),
     noise_std: float = 3.0,
     layout: PalmLayout | None = None,
@@ -184,7 +180,7 @@ def synthetic_contacts(
     n_per_class = as_count(n_per_class, "n_per_class")
     lo, hi = _check_frames_range(frames_per_contact)
     noise_std = as_real(noise_std, "noise_std", low=0)
-    layout = _check_layout(layout)
+    layout = check_layout(layout)
     rng = as_rng(seed)
     positions = layout.positions_mm
     labels_per_contact = rng.permutation(np.repeat([0, 1], n_per_class))

@@ -32,7 +32,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from adherent_lite.checks import as_count, as_real
+from adherent_lite.checks import as_count, as_real, int_seed
 from adherent_lite.nn_scratch import minibatch_indices
 from adherent_lite.texture.dataset import ContactDataset, split_by_contact
 from adherent_lite.texture.layout import check_images
@@ -101,7 +101,7 @@ def _loss_and_accuracy(model: TextureNet, x: torch.Tensor, y: torch.Tensor, batc
 
 def train_classifier(
     data: ContactDataset,
-    seed: int = 0,
+    seed: int | np.random.Generator = 0,
     *,
     epochs: int = 25,
     batch_size: int = 32,
@@ -117,17 +117,15 @@ def train_classifier(
     the *contacts* is held out of training for the validation curves (``val_fraction=0`` trains on
     everything and records no validation curve). The returned module carries ``.history``, a
     :class:`TrainingHistory`. A minibatch of a single frame (possible at the end of an epoch) is
-    skipped, since batch normalization needs two samples. ``progress=True`` shows a tqdm bar.
+    skipped, since batch normalization needs two samples. ``progress=True`` shows a tqdm bar. ``seed``:
+    an int (torch and the splits are seeded with it) or a Generator (one integer is drawn from it).
     """
     data = _check_data(data)
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise TypeError(f"seed must be a non-negative integer; got {seed!r}")
+    seed = int_seed(seed)
     epochs = as_count(epochs, "epochs")
     batch_size = as_count(batch_size, "batch_size", minimum=2)
     lr = as_real(lr, "lr", low=0, low_open=True)
-    val_fraction = as_real(val_fraction, "val_fraction", low=0)
-    if val_fraction >= 1:
-        raise ValueError(f"val_fraction must be in [0, 1); got {val_fraction}")
+    val_fraction = as_real(val_fraction, "val_fraction", low=0, high=1, high_open=True)
     if val_fraction > 0:
         train_set, val_set = split_by_contact(data, val_fraction, seed=seed)
     else:
@@ -150,11 +148,11 @@ def train_classifier(
         epoch_iter = tqdm(epoch_iter, desc="train", unit="epoch")
 
     start = time.perf_counter()
-    with _deterministic_torch(int(seed)):
+    with _deterministic_torch(seed):
         model = TextureNet(width_divisor=width_divisor)
         optimizer = torch.optim.Adam(model.parameters(), lr=lr)
         loss_fn = nn.BCEWithLogitsLoss()
-        batches = minibatch_indices(len(train_set), batch_size, seed=int(seed))
+        batches = minibatch_indices(len(train_set), batch_size, seed=seed)
         for _ in epoch_iter:
             model.train()
             loss_sum, n_correct, n_seen = 0.0, 0, 0
@@ -198,8 +196,7 @@ def predict_proba(model: TextureNet, images) -> np.ndarray:
 
 def predict(model: TextureNet, images, threshold: float = 0.5) -> np.ndarray:
     """Predicted class (0 plain, 1 rough) of each image: probability of rough > ``threshold``."""
-    if isinstance(threshold, bool) or not isinstance(threshold, (int, float)) or not 0.0 < threshold < 1.0:
-        raise ValueError(f"threshold must be in (0, 1); got {threshold!r}")
+    threshold = as_real(threshold, "threshold", low=0, high=1, low_open=True, high_open=True)
     return (predict_proba(model, images) > threshold).astype(np.int64)
 
 
