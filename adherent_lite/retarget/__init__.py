@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from adherent_lite import checks
-from adherent_lite.retarget.base import BaseMotion, feasible_base, wbgr_base
+from adherent_lite.retarget.base import BaseMotion, FeasibleBase, feasible_base, wbgr_base
 from adherent_lite.retarget.metrics import (joint_limit_violations, orientation_error_summary, support_sliding,
                                             swaying)
 from adherent_lite.retarget.trajectory import RetargetedTrajectory
@@ -118,6 +118,6 @@ def retarget_main(argv=None) -> int:
 
 
 __all__ = ["retarget", "retarget_main", "read_motion", "RetargetedTrajectory", "Calibration", "OrientationIK",
-           "link_targets", "CORRESPONDENCES", "TARGET_LINKS", "SOLVERS", "BASE_METHODS", "feasible_base",
+           "link_targets", "CORRESPONDENCES", "TARGET_LINKS", "SOLVERS", "BASE_METHODS", "feasible_base", "FeasibleBase",
            "wbgr_base", "BaseMotion", "orientation_error_summary", "support_sliding", "swaying",
            "joint_limit_violations", "robot_reference_joints"]

@@ -90,6 +90,49 @@ def _check_inputs(robot, base_rotations, joint_positions) -> tuple[np.ndarray, n
     return R, s
 
 
+class FeasibleBase:
+    """The kinematically feasible base of Eq. (5.3.1) one frame at a time (module docstring).
+
+    :func:`feasible_base` runs it over a whole trajectory; the MANN generator steps it as it
+    predicts each new configuration. ``start`` places the first frame (lowest vertex on the ground,
+    base at ``initial_xy``); each ``step`` holds the contact vertex and returns the base position.
+    No input validation here (the callers check their arrays once).
+
+    Attributes after each call: ``vertex`` (0..7), ``contact`` (3,) and ``foot`` ("left"/"right").
+    """
+
+    def __init__(self, robot, switch_tolerance: float = 1e-4):
+        self.kinematics = SoleKinematics(robot)
+        self.switch_tolerance = checks.as_positive(switch_tolerance, "switch_tolerance", allow_zero=True)
+        self.vertex, self.contact = -1, np.zeros(3)
+
+    @property
+    def foot(self) -> str:
+        return FEET[self.vertex // 4]
+
+    def start(self, R_base, s, initial_xy=(0.0, 0.0)) -> np.ndarray:
+        """Base position of the first frame: at ``initial_xy``, lowest sole vertex on the ground."""
+        rel = self.kinematics.relative_vertices(R_base, s)
+        self.vertex = int(np.argmin(rel[:, 2]))
+        base = np.array([initial_xy[0], initial_xy[1], -rel[self.vertex, 2]])
+        self.contact = base + rel[self.vertex]
+        return base
+
+    def step(self, R_base, s) -> np.ndarray:
+        """Base position of the next frame, holding the contact (or switching to a lower vertex)."""
+        rel = self.kinematics.relative_vertices(R_base, s)
+        v = self.vertex
+        base = self.contact - rel[v]  # Eq. (5.3.1) with the contact held fixed
+        lowest = int(np.argmin(rel[:, 2]))
+        if lowest != v and rel[lowest, 2] < rel[v, 2] - self.switch_tolerance:
+            # the new contact is where that vertex is now, put on the ground
+            self.contact = base + rel[lowest]
+            self.contact[2] = 0.0
+            self.vertex = lowest
+            base = self.contact - rel[lowest]
+        return base
+
+
 def feasible_base(robot, base_rotations, joint_positions, initial_xy=(0.0, 0.0),
                   switch_tolerance: float = 1e-4) -> BaseMotion:
     """The kinematically feasible base positions of thesis Eq. (5.3.1) (see the module docstring).
@@ -100,28 +143,14 @@ def feasible_base(robot, base_rotations, joint_positions, initial_xy=(0.0, 0.0),
     """
     R, s = _check_inputs(robot, base_rotations, joint_positions)
     initial_xy = checks.as_array(initial_xy, (2,), "initial_xy")
-    switch_tolerance = checks.as_positive(switch_tolerance, "switch_tolerance", allow_zero=True)
-    kin = SoleKinematics(robot)
+    stepper = FeasibleBase(robot, switch_tolerance)
     N = R.shape[0]
     positions = np.zeros((N, 3))
     support = np.zeros(N, dtype=int)
     contacts = np.zeros((N, 3))
-    rel = kin.relative_vertices(R[0], s[0])
-    v = int(np.argmin(rel[:, 2]))
-    base = np.array([initial_xy[0], initial_xy[1], -rel[v, 2]])
-    contact = base + rel[v]
     for k in range(N):
-        if k > 0:
-            rel = kin.relative_vertices(R[k], s[k])
-            base = contact - rel[v]  # Eq. (5.3.1) with the contact held fixed
-            lowest = int(np.argmin(rel[:, 2]))
-            if lowest != v and rel[lowest, 2] < rel[v, 2] - switch_tolerance:
-                # the new contact is where that vertex is now, put on the ground
-                contact = base + rel[lowest]
-                contact[2] = 0.0
-                v = lowest
-                base = contact - rel[v]
-        positions[k], support[k], contacts[k] = base, v, contact
+        positions[k] = stepper.start(R[0], s[0], initial_xy) if k == 0 else stepper.step(R[k], s[k])
+        support[k], contacts[k] = stepper.vertex, stepper.contact
     return BaseMotion(positions, support, np.where(support < 4, "left", "right"), contacts)
 
 

@@ -1,0 +1,151 @@
+"""User input processing (thesis §5.4.2, Fig. 5.5): joystick directions → desired future
+ground-projected base trajectory u = {P*, D*, V*}, and its blending with the network's
+prediction, Eq. (5.4.3).
+
+Inputs, both in the robot's local frame L (x forward, y left):
+
+* the **motion direction** m, |m| ≤ 1 (an analog stick: its tilt). (0, 0) asks the robot to stop.
+* the **facing direction** f, any non-zero vector (only its angle ϑ from the local forward axis
+  counts); (0, 0) means "keep facing forward".
+
+Processing:
+
+1. **Positions P*** — a quadratic Bézier curve B(t) = (1−t)² P₀ + 2(1−t)t P₁ + t² P₂ from the current
+   position P₀ = 0 to an end point on the asymmetric shape of Fig. 5.5: two semi-ellipses with the
+   same horizontal (sideways) semi-axis 0.35 m and forward / backward semi-axes 0.4 m / 0.25 m.
+   The end point is P₂ = (a·m_x, 0.35·m_y) with a = 0.4 for m_x ≥ 0 and 0.25 otherwise: on the
+   ellipse for a fully tilted stick (|m| = 1), proportionally inside for a partial tilt. The control
+   point P₁ lies on the forward axis at P₂'s forward coordinate pushed 1.6 cm further out (the
+   original ADHERENT code's choice, not in the thesis), so the curve leaves along the current facing
+   direction and bends towards P₂. P* samples it at t = j/r, j = 1..r (r = 6; the current point is
+   not repeated), i.e. at the future times j·T/r of the T = 1 s future window.
+2. **Facing directions D*** — from the current one (local forward, angle 0) progressively to the
+   desired angle ϑ: angle j·ϑ/r at the j-th point. ϑ is limited to [−π/4, π/4] for forward
+   walking and to [−π/9, π/9] for backward or sideways walking ("forward" here: m_x ≥ |m_y|, the
+   motion direction within 45° of the forward axis). A stop request forces ϑ = 0 (no turning on
+   the spot, as in the original code).
+3. **Velocities V*** — by differentiating P* in time: V*_j = (P*_j − P*_{j−1}) / (T/r), P*_0 = 0.
+4. **Blending** Ψ(a, a*, t, τ) = diag(1 − t^τ) a + diag(t^τ) a*, Eq. (5.4.3), with t the r values
+   equally spaced in [0, 1] (so the first point keeps the network's prediction, the last takes
+   the user's), τ_P = 1.5, τ_D = 1.3, τ_V = 1.3.
+
+>>> u = desired_trajectory((1.0, 0.0), (1.0, 0.0))
+>>> u.positions[-1].round(3).tolist(), u.directions[-1].tolist()
+([0.4, 0.0], [1.0, 0.0])
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from adherent_lite.checks import as_array, as_count, as_positive
+
+SIDE_AXIS = 0.35       # m, horizontal semi-axis of both semi-ellipses (Fig. 5.5)
+FORWARD_AXIS = 0.40    # m, upper semi-ellipse
+BACKWARD_AXIS = 0.25   # m, lower semi-ellipse
+CONTROL_OFFSET = 0.016  # m, Bézier control point beyond the end point's forward coordinate
+MAX_FACING_FORWARD = math.pi / 4
+MAX_FACING_OTHER = math.pi / 9
+TAU_P, TAU_D, TAU_V = 1.5, 1.3, 1.3
+N_FUTURE = 6           # r = k/2
+HORIZON = 1.0          # s, the future half of the 2 s window
+
+
+@dataclass(frozen=True)
+class DesiredTrajectory:
+    """u = {P*, D*, V*} in the local frame: ``positions`` (r, 2) [m], ``directions`` (r, 2) unit
+    vectors, ``velocities`` (r, 2) [m/s]; ``facing_angle`` is ϑ after the limits, ``stop`` whether
+    the motion direction was (0, 0)."""
+
+    positions: np.ndarray
+    directions: np.ndarray
+    velocities: np.ndarray
+    facing_angle: float
+    stop: bool
+
+
+def check_motion_direction(motion_direction) -> np.ndarray:
+    """m as a finite (2,) array with |m| ≤ 1 (1e-9 tolerance); ValueError naming it otherwise."""
+    m = as_array(motion_direction, (2,), "motion_direction")
+    norm = float(np.hypot(*m))
+    if norm > 1.0 + 1e-9:
+        raise ValueError(f"motion_direction must have norm <= 1 (a joystick tilt); got norm {norm:.4g}")
+    return m / norm if norm > 1.0 else m
+
+
+def quadratic_bezier(p0, p1, p2, t) -> np.ndarray:
+    """Points (len(t), 2) of B(t) = (1−t)² p0 + 2(1−t)t p1 + t² p2.
+
+    >>> quadratic_bezier((0, 0), (1, 0), (1, 1), [0.0, 0.5, 1.0]).tolist()
+    [[0.0, 0.0], [0.75, 0.25], [1.0, 1.0]]
+    """
+    t = np.asarray(t, dtype=float)[:, None]
+    p0, p1, p2 = (np.asarray(p, dtype=float) for p in (p0, p1, p2))
+    return (1 - t) ** 2 * p0 + 2 * (1 - t) * t * p1 + t ** 2 * p2
+
+
+def bezier_control_points(motion_direction) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(P₀, P₁, P₂) of the desired path for a motion direction (see the module docstring, step 1).
+
+    >>> [p.tolist() for p in bezier_control_points((0.0, 1.0))]
+    [[0.0, 0.0], [0.016, 0.0], [0.0, 0.35]]
+    """
+    m = check_motion_direction(motion_direction)
+    if not np.any(m):  # stop: the whole path collapses on the current position
+        return np.zeros(2), np.zeros(2), np.zeros(2)
+    forward = m[0] >= 0
+    p2 = np.array([(FORWARD_AXIS if forward else BACKWARD_AXIS) * m[0], SIDE_AXIS * m[1]])
+    if forward:
+        p1 = np.array([min(FORWARD_AXIS, p2[0] + CONTROL_OFFSET), 0.0])
+    else:
+        p1 = np.array([max(-BACKWARD_AXIS, p2[0] - CONTROL_OFFSET), 0.0])
+    return np.zeros(2), p1, p2
+
+
+def facing_angle(motion_direction, facing_direction) -> float:
+    """ϑ: angle of the facing direction from the local forward axis, limited to ±π/4 when walking
+    forward (m_x ≥ |m_y|) and ±π/9 otherwise; 0 for a stop request or a (0, 0) facing direction."""
+    m = check_motion_direction(motion_direction)
+    f = as_array(facing_direction, (2,), "facing_direction")
+    if not np.any(m) or not np.any(f):
+        return 0.0
+    limit = MAX_FACING_FORWARD if m[0] >= abs(m[1]) else MAX_FACING_OTHER
+    return float(np.clip(math.atan2(f[1], f[0]), -limit, limit))
+
+
+def desired_trajectory(motion_direction, facing_direction, n_points: int = N_FUTURE,
+                       horizon: float = HORIZON) -> DesiredTrajectory:
+    """u = {P*, D*, V*} of thesis §5.4.2 for one joystick reading (module docstring, steps 1–3)."""
+    n_points = as_count(n_points, "n_points")
+    horizon = as_positive(horizon, "horizon")
+    m = check_motion_direction(motion_direction)
+    angle = facing_angle(m, facing_direction)
+    j = np.arange(1, n_points + 1) / n_points
+    positions = quadratic_bezier(*bezier_control_points(m), j)
+    angles = angle * j
+    directions = np.column_stack([np.cos(angles), np.sin(angles)])
+    velocities = np.diff(np.vstack([np.zeros(2), positions]), axis=0) / (horizon / n_points)
+    return DesiredTrajectory(positions, directions, velocities, angle, not np.any(m))
+
+
+def blending_weights(n_points: int, tau: float) -> np.ndarray:
+    """t^τ of Eq. (5.4.3) for t equally spaced in [0, 1] (n_points values).
+
+    >>> blending_weights(3, 2.0).tolist()
+    [0.0, 0.25, 1.0]
+    """
+    return np.linspace(0.0, 1.0, as_count(n_points, "n_points")) ** as_positive(tau, "tau")
+
+
+def blend(predicted, desired, tau: float) -> np.ndarray:
+    """Ψ(a, a*, t, τ) = diag(1 − t^τ) a + diag(t^τ) a*, Eq. (5.4.3), for (r, 2) arrays: the network's
+    future ``predicted`` and the user's ``desired`` (both in the local frame)."""
+    a = np.asarray(predicted, dtype=float)
+    if a.ndim != 2 or a.shape[1] != 2 or not np.all(np.isfinite(a)):
+        raise ValueError(f"predicted must be a finite (r, 2) array; got shape {a.shape}")
+    b = as_array(desired, a.shape, "desired")
+    w = blending_weights(a.shape[0], tau)[:, None]
+    return (1.0 - w) * a + w * b

@@ -1,0 +1,229 @@
+"""Mode-Adaptive Neural Network (thesis §5.1.2, Fig. 5.2) in torch.
+
+Two fully connected networks:
+
+* the **gating network** (GN, Eq. 5.1.5) maps the gating input x̂ to K blending coefficients
+  θ = softmax(W'₂ ELU(W'₁ ELU(W'₀ x̂ + b'₀) + b'₁) + b'₂), with hidden width h' = 32;
+* the **motion prediction network** (MPN, Eq. 5.1.2) y = W₂ ELU(W₁ ELU(W₀ x + b₀) + b₁) + b₂,
+  hidden width h = 512, linear output, whose weights are blended *per sample and per layer* from
+  K experts, Eq. (5.1.7): W = Σₖ θₖ Wₖ, b = Σₖ θₖ bₖ.
+
+Both have three layers of weights, as Eqs. (5.1.3) and (5.1.6) list them (W₀, W₁, W₂: two hidden
+layers of units); the thesis text's "three hidden layers" counts those weight layers. ``hidden``
+and ``gating_hidden`` change the widths and depths.
+
+Gating input: thesis §5.4 feeds the GN the *full* input x ("motivated by empirical results")
+rather than a subset x̂, so ``gating_indices=None`` (the default) means all 137 columns; a tuple
+of column indices selects a subset x̂ (as in the original MANN, which gated on foot velocities).
+
+Blending without per-sample weight matrices: a blended layer is linear in the experts, so
+(Σₖ θₖ Wₖ) h = Σₖ θₖ (Wₖ h) = [θ₁h; …; θ_K h]ᵀ [W₁ᵀ; …; W_Kᵀ]. :class:`BlendedLinear` forms
+the K·n vector θ ⊗ h and multiplies it by the experts stacked along their input dimension: one
+matrix product per layer, whatever the batch, and never an (N, out, in) tensor.
+
+Normalization: the network itself works on z-scored features; ``x_mean``, ``x_std``, ``y_mean``,
+``y_std`` are buffers saved with the weights (set from the training split, :meth:`MANN.set_normalization`)
+and :meth:`MANN.predict` applies them, so callers pass and receive physical units.
+
+Dropout: keep probability 0.7 (drop 0.3) on the input of every layer of both networks, active in
+train mode only.
+
+>>> import numpy as np
+>>> net = MANN(input_size=5, output_size=3, n_experts=2, hidden=(8, 8), gating_hidden=(4, 4))
+>>> net.predict(np.zeros((2, 5))).shape, net.n_experts
+((2, 3), 2)
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from adherent_lite.checks import as_count, as_finite_array, as_real
+
+FORMAT = "adherent_lite.mann"
+FORMAT_VERSION = 1
+INPUT_SIZE = 137   # Eq. (5.4.1)
+OUTPUT_SIZE = 101  # Eq. (5.4.2)
+
+
+class BlendedLinear(nn.Module):
+    """K expert linear layers blended per sample: y = (Σₖ θₖ Wₖ) x + Σₖ θₖ bₖ (Eq. 5.1.7).
+
+    ``weight`` is (K, out, in), ``bias`` (K, out); each expert is initialized like ``nn.Linear``.
+    """
+
+    def __init__(self, in_features: int, out_features: int, n_experts: int):
+        super().__init__()
+        self.in_features, self.out_features, self.n_experts = in_features, out_features, n_experts
+        bound = 1.0 / math.sqrt(in_features)
+        self.weight = nn.Parameter(torch.empty(n_experts, out_features, in_features).uniform_(-bound, bound))
+        self.bias = nn.Parameter(torch.empty(n_experts, out_features).uniform_(-bound, bound))
+
+    def forward(self, x: torch.Tensor, theta: torch.Tensor) -> torch.Tensor:
+        n = x.shape[0]
+        mixed = (theta.unsqueeze(2) * x.unsqueeze(1)).reshape(n, self.n_experts * self.in_features)
+        stacked = self.weight.transpose(1, 2).reshape(self.n_experts * self.in_features, self.out_features)
+        return mixed @ stacked + theta @ self.bias
+
+    def extra_repr(self) -> str:
+        return f"in_features={self.in_features}, out_features={self.out_features}, n_experts={self.n_experts}"
+
+
+class MANN(nn.Module):
+    """The MANN of thesis Fig. 5.2 (see the module docstring for the equations and conventions).
+
+    ``forward(x)`` and :meth:`gate` take z-scored inputs (torch, (N, input_size)); :meth:`predict`
+    takes and returns physical units (numpy). ``.n_experts``, ``.input_size``, ``.output_size`` and
+    ``.config`` (the constructor arguments, saved with the weights) describe the architecture.
+    """
+
+    def __init__(self, input_size: int = INPUT_SIZE, output_size: int = OUTPUT_SIZE, n_experts: int = 4,
+                 hidden: tuple[int, ...] = (512, 512), gating_hidden: tuple[int, ...] = (32, 32),
+                 keep_prob: float = 0.7, gating_indices: tuple[int, ...] | None = None):
+        super().__init__()
+        self.input_size = as_count(input_size, "input_size")
+        self.output_size = as_count(output_size, "output_size")
+        self.n_experts = as_count(n_experts, "n_experts")
+        hidden = tuple(as_count(h, "hidden widths") for h in hidden)
+        gating_hidden = tuple(as_count(h, "gating_hidden widths") for h in gating_hidden)
+        keep_prob = as_real(keep_prob, "keep_prob", low=0, high=1, low_open=True)
+        if gating_indices is not None:
+            gating_indices = tuple(int(i) for i in gating_indices)
+            if not gating_indices or min(gating_indices) < 0 or max(gating_indices) >= self.input_size:
+                raise ValueError(f"gating_indices must be non-empty column indices in [0, {self.input_size}); "
+                                 f"got {gating_indices}")
+        self.config = {"input_size": self.input_size, "output_size": self.output_size, "n_experts": self.n_experts,
+                       "hidden": list(hidden), "gating_hidden": list(gating_hidden), "keep_prob": keep_prob,
+                       "gating_indices": None if gating_indices is None else list(gating_indices)}
+        self.dropout = nn.Dropout(1.0 - keep_prob)
+        gate_in = self.input_size if gating_indices is None else len(gating_indices)
+        widths = (gate_in, *gating_hidden, self.n_experts)
+        self.gating = nn.ModuleList(nn.Linear(a, b) for a, b in zip(widths[:-1], widths[1:]))
+        widths = (self.input_size, *hidden, self.output_size)
+        self.layers = nn.ModuleList(BlendedLinear(a, b, self.n_experts) for a, b in zip(widths[:-1], widths[1:]))
+        self.register_buffer("gating_index", torch.arange(self.input_size) if gating_indices is None
+                             else torch.tensor(gating_indices, dtype=torch.long), persistent=False)
+        for name, size in (("x_mean", self.input_size), ("y_mean", self.output_size)):
+            self.register_buffer(name, torch.zeros(size))
+        for name, size in (("x_std", self.input_size), ("y_std", self.output_size)):
+            self.register_buffer(name, torch.ones(size))
+
+    # -- networks (z-scored tensors) -------------------------------------------------------------
+    def gate(self, x: torch.Tensor) -> torch.Tensor:
+        """Blending coefficients θ (N, K) of Eq. (5.1.5) for z-scored inputs x (N, input_size)."""
+        h = x if self.config["gating_indices"] is None else x.index_select(1, self.gating_index)
+        for i, layer in enumerate(self.gating):
+            h = layer(self.dropout(h))
+            if i < len(self.gating) - 1:
+                h = F.elu(h)
+        return torch.softmax(h, dim=1)
+
+    def motion(self, x: torch.Tensor, theta: torch.Tensor) -> torch.Tensor:
+        """MPN output (N, output_size), Eq. (5.1.2), with the experts blended by θ (N, K)."""
+        h = x
+        for i, layer in enumerate(self.layers):
+            h = layer(self.dropout(h), theta)
+            if i < len(self.layers) - 1:
+                h = F.elu(h)
+        return h
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """z-scored output (N, output_size) for z-scored input (N, input_size)."""
+        if x.ndim != 2 or x.shape[1] != self.input_size:
+            raise ValueError(f"x must have shape (N, {self.input_size}); got {tuple(x.shape)}")
+        return self.motion(x, self.gate(x))
+
+    # -- physical units (numpy) ------------------------------------------------------------------
+    def set_normalization(self, x_mean, x_std, y_mean, y_std, min_std: float = 1e-6) -> None:
+        """Store the z-score statistics (from the training split only). A std below ``min_std``
+        (a constant feature, e.g. the current position p^r, always 0 in the local frame) is set
+        to 1, so that feature passes through centred instead of being divided by zero."""
+        for name, value, size in (("x_mean", x_mean, self.input_size), ("x_std", x_std, self.input_size),
+                                  ("y_mean", y_mean, self.output_size), ("y_std", y_std, self.output_size)):
+            arr = as_finite_array(value, name, ndim=(1,))
+            if arr.shape != (size,):
+                raise ValueError(f"{name} must have shape ({size},); got {arr.shape}")
+            if name.endswith("std"):
+                if np.any(arr < 0):
+                    raise ValueError(f"{name} must be >= 0")
+                arr = np.where(arr < min_std, 1.0, arr)
+            getattr(self, name).copy_(torch.from_numpy(arr.astype(np.float32)))
+
+    def normalize_x(self, X: np.ndarray) -> torch.Tensor:
+        """z-scored float32 tensor of a checked (N, input_size) array of physical inputs."""
+        return (torch.from_numpy(check_features(X, self.input_size, "X").astype(np.float32)) - self.x_mean) / self.x_std
+
+    def predict(self, X, return_blending: bool = False):
+        """Outputs (N, output_size) in physical units for inputs X (N, input_size) (one row: (input_size,)
+        gives (output_size,)); eval mode, no grad, normalization applied inside. With
+        ``return_blending`` also the blending coefficients θ (N, K)."""
+        single = np.ndim(X) == 1
+        X = np.atleast_2d(X) if single else X
+        was_training = self.training
+        self.eval()
+        try:
+            with torch.no_grad():
+                x = self.normalize_x(X)
+                theta = self.gate(x)
+                y = self.motion(x, theta) * self.y_std + self.y_mean
+        finally:
+            self.train(was_training)
+        y, theta = y.numpy().astype(np.float64), theta.numpy().astype(np.float64)
+        if single:
+            y, theta = y[0], theta[0]
+        return (y, theta) if return_blending else y
+
+    # -- persistence ------------------------------------------------------------------------------
+    def save(self, path: str | os.PathLike, metadata: dict | None = None) -> Path:
+        """Write weights, statistics, architecture and ``metadata`` (JSON-like: provenance) atomically."""
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        torch.save({"format": FORMAT, "version": FORMAT_VERSION, "config": self.config,
+                    "state_dict": self.state_dict(), "metadata": dict(metadata or {})}, tmp)
+        os.replace(tmp, path)
+        return path
+
+    def load_weights(self, path_or_checkpoint) -> None:
+        """Load weights saved by :meth:`save` into this model; ValueError when they were saved for
+        another architecture (other K, widths, sizes or gating input)."""
+        ckpt = _read(path_or_checkpoint)
+        if ckpt["config"] != self.config:
+            diff = {k: (ckpt["config"].get(k), v) for k, v in self.config.items() if ckpt["config"].get(k) != v}
+            raise ValueError("the weights were saved for another MANN architecture; (saved, this model): "
+                             + ", ".join(f"{k}: {a} vs {b}" for k, (a, b) in diff.items()))
+        self.load_state_dict(ckpt["state_dict"])
+        self.metadata = ckpt.get("metadata", {})
+
+
+def _read(path_or_checkpoint) -> dict:
+    if isinstance(path_or_checkpoint, dict):
+        ckpt = path_or_checkpoint
+    else:
+        ckpt = torch.load(Path(path_or_checkpoint), map_location="cpu", weights_only=True)
+    if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT or ckpt.get("version") != FORMAT_VERSION:
+        raise ValueError(f"{path_or_checkpoint} is not a MANN file ({FORMAT} version {FORMAT_VERSION})")
+    return ckpt
+
+
+def load_mann(path: str | os.PathLike) -> MANN:
+    """Rebuild the MANN saved by :meth:`MANN.save` (architecture from the file), in eval mode;
+    its provenance is in ``.metadata``."""
+    ckpt = _read(path)
+    model = MANN(**ckpt["config"])
+    model.load_weights(ckpt)
+    return model.eval()
+
+
+def check_features(X, size: int, name: str) -> np.ndarray:
+    """X as a finite float64 (N, size) array; ValueError naming ``name`` otherwise."""
+    X = as_finite_array(X, name, ndim=(2,))
+    if X.shape[1] != size or X.shape[0] < 1:
+        raise ValueError(f"{name} must have shape (N, {size}) with N >= 1; got {X.shape}")
+    return X

@@ -1,0 +1,88 @@
+"""Joystick processing (thesis §5.4.2, Eq. 5.4.3) against hand-computed points and weights."""
+
+import math
+
+import numpy as np
+import pytest
+
+from adherent_lite.mann.joystick import (TAU_D, TAU_P, TAU_V, bezier_control_points, blend, blending_weights,
+                                         desired_trajectory, facing_angle)
+
+
+def test_forward_bezier_by_hand():
+    # P0 = 0, P1 = (0.4, 0) (0.416 clipped to the 0.4 m semi-axis), P2 = (0.4, 0): x(t) = 0.4 (2t - t^2)
+    u = desired_trajectory((1.0, 0.0), (1.0, 0.0))
+    t = np.arange(1, 7) / 6
+    assert np.allclose(u.positions[:, 0], 0.4 * (2 * t - t ** 2))
+    assert np.allclose(u.positions[0], [0.4 * 11 / 36, 0.0])
+    assert np.allclose(u.positions[:, 1], 0)
+    assert np.allclose(u.directions, [[1, 0]] * 6)
+    # V by differentiation over the 1/6 s spacing
+    assert np.allclose(u.velocities[0], u.positions[0] * 6)
+    assert np.allclose(u.velocities[3], (u.positions[3] - u.positions[2]) * 6)
+    assert not u.stop
+
+
+def test_side_and_backward_end_points_lie_on_the_semi_ellipses():
+    p0, p1, p2 = bezier_control_points((0.0, 1.0))  # left
+    assert np.allclose(p2, [0, 0.35]) and np.allclose(p1, [0.016, 0])
+    u = desired_trajectory((0.0, 1.0), (1.0, 0.0))
+    t = 0.5  # the 3rd point: 2 (1-t) t P1 + t^2 P2
+    assert np.allclose(u.positions[2], [2 * 0.25 * 0.016, 0.25 * 0.35])
+    assert np.allclose(desired_trajectory((-1.0, 0.0), (1, 0)).positions[-1], [-0.25, 0])
+    assert np.allclose(bezier_control_points((-1.0, 0.0))[1], [-0.25, 0])
+    for angle in np.linspace(-math.pi, math.pi, 13):
+        end = desired_trajectory((math.cos(angle), math.sin(angle)), (1, 0)).positions[-1]
+        a = 0.4 if end[0] >= 0 else 0.25
+        assert (end[0] / a) ** 2 + (end[1] / 0.35) ** 2 == pytest.approx(1.0)
+    half = desired_trajectory((0.5, 0.0), (1, 0)).positions[-1]
+    assert np.allclose(half, [0.2, 0])  # a partial tilt ends inside the shape
+
+
+def test_facing_directions_progress_to_the_limited_angle():
+    u = desired_trajectory((1.0, 0.0), (0.0, 1.0))  # asks 90 deg left while walking forward: limited to 45
+    assert u.facing_angle == pytest.approx(math.pi / 4)
+    angles = np.arctan2(u.directions[:, 1], u.directions[:, 0])
+    assert np.allclose(angles, math.pi / 4 * np.arange(1, 7) / 6)
+    assert np.allclose(np.linalg.norm(u.directions, axis=1), 1)
+    assert facing_angle((0.0, 1.0), (1.0, -1.0)) == pytest.approx(-math.pi / 9)   # sideways
+    assert facing_angle((-1.0, 0.0), (1.0, 0.2)) == pytest.approx(math.atan2(0.2, 1))  # within pi/9
+    assert facing_angle((-1.0, 0.0), (1.0, 1.0)) == pytest.approx(math.pi / 9)   # backward
+    assert facing_angle((0.0, 0.0), (0.0, 1.0)) == 0.0  # stop: no turning on the spot
+    assert facing_angle((1.0, 0.0), (0.0, 0.0)) == 0.0
+
+
+def test_stop_request():
+    u = desired_trajectory((0.0, 0.0), (0.0, 1.0))
+    assert u.stop and np.allclose(u.positions, 0) and np.allclose(u.velocities, 0)
+    assert np.allclose(u.directions, [[1, 0]] * 6)
+
+
+def test_blending_weights_and_values_by_hand():
+    assert (TAU_P, TAU_D, TAU_V) == (1.5, 1.3, 1.3)
+    w = blending_weights(6, 1.5)
+    assert np.allclose(w, [0, 0.2 ** 1.5, 0.4 ** 1.5, 0.6 ** 1.5, 0.8 ** 1.5, 1])
+    assert np.allclose(w[1:5], [0.0894427, 0.2529822, 0.4647580, 0.7155418], atol=1e-7)
+    a = np.zeros((6, 2))
+    b = np.ones((6, 2))
+    out = blend(a, b, 1.5)
+    assert np.allclose(out[:, 0], w) and np.allclose(out[0], 0) and np.allclose(out[-1], 1)
+    a2 = np.arange(12.0).reshape(6, 2)
+    assert np.allclose(blend(a2, -a2, 1.3)[2], a2[2] * (1 - 0.4 ** 1.3) - a2[2] * 0.4 ** 1.3)
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="motion_direction must be finite"):
+        desired_trajectory((np.nan, 0.0), (1.0, 0.0))
+    with pytest.raises(ValueError, match="facing_direction must be finite"):
+        desired_trajectory((1.0, 0.0), (1.0, np.inf))
+    with pytest.raises(ValueError, match="motion_direction must have norm <= 1"):
+        desired_trajectory((1.0, 0.5), (1.0, 0.0))
+    with pytest.raises(ValueError, match=r"motion_direction must have shape \(2,\)"):
+        desired_trajectory((1.0, 0.0, 0.0), (1.0, 0.0))
+    with pytest.raises(ValueError, match="desired must have shape"):
+        blend(np.zeros((6, 2)), np.zeros((5, 2)), 1.5)
+    with pytest.raises(ValueError, match="predicted must be a finite"):
+        blend(np.full((6, 2), np.nan), np.zeros((6, 2)), 1.5)
+    with pytest.raises(ValueError, match="tau must be a positive"):
+        blend(np.zeros((6, 2)), np.zeros((6, 2)), 0.0)
