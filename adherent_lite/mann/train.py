@@ -1,0 +1,199 @@
+"""Training the MANN (thesis §5.5): MSE regression on z-scored features with AdamW and cosine warm
+restarts (AdamWR, Loshchilov & Hutter 2017).
+
+Settings of the thesis: learning rate η = 1e-4, weight decay λ = 2.5e-3, restarts T_i = 10
+epochs with T_mul = 2, minibatches of 32 random samples, 150 epochs, dropout keep 0.7 (in the model).
+
+* **Weight decay is applied.** The original code configured it but never applied it; here it is
+  torch's decoupled AdamW decay, θ ← θ − η_t λ θ at every step (η_t the scheduled learning rate, so
+  the decay restarts with it, as in AdamWR). Note torch multiplies λ by η_t: the per-step shrink is
+  η_t λ = 2.5e-7 at the start of a cycle.
+* **Schedule.** ``torch.optim.lr_scheduler.CosineAnnealingWarmRestarts(T_0=10, T_mult=2)``,
+  stepped after every minibatch with the fractional epoch, so the learning rate follows the cosine
+  within an epoch and restarts at epochs 10, 30, 70, 150.
+* **Statistics.** z-score mean and std come from the training arrays only (never the test split)
+  and are stored in the model (:meth:`MANN.set_normalization`).
+* **Checkpoints and resume.** With ``out_dir`` every epoch writes ``checkpoint.pt`` atomically
+  (a temporary file, then ``os.replace``): model, optimizer, scheduler, epoch, history and both
+  random states (numpy batch order, torch dropout). ``resume=True`` continues from it and gives the
+  same weights as an uninterrupted run with the same seed.
+* **Determinism.** torch runs under ``torch.random.fork_rng`` seeded from ``seed`` with one intra-op
+  thread (the caller's global state is restored), the batch order comes from
+  :func:`adherent_lite.checks.as_rng` (``seed``).
+
+>>> import numpy as np
+>>> X, Y = np.random.default_rng(0).normal(size=(64, 6)), np.zeros((64, 2))
+>>> net = train_mann(X, Y, epochs=1, n_experts=2, hidden=(8, 8), gating_hidden=(4, 4))
+>>> net.history.epochs, net.n_experts
+(1, 2)
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from adherent_lite.budget import budget
+from adherent_lite.checks import as_count, as_finite_array, as_real, as_rng
+from adherent_lite.mann.model import MANN, check_features
+
+LR, WEIGHT_DECAY, T_0, T_MULT, BATCH_SIZE = 1e-4, 2.5e-3, 10, 2, 32
+CHECKPOINT = "checkpoint.pt"
+
+
+@dataclass
+class TrainingHistory:
+    """Per epoch (after it): ``train_loss`` (mean MSE of the minibatches while the weights move,
+    dropout on), ``val_loss`` (eval mode, on the validation arrays if given), ``lr`` (at the epoch's
+    end); ``wall_time`` in seconds summed over all sessions of a resumed run."""
+
+    epochs: int = 0
+    train_loss: list = field(default_factory=list)
+    val_loss: list = field(default_factory=list)
+    lr: list = field(default_factory=list)
+    wall_time: float = 0.0
+
+
+def make_optimizer(model: torch.nn.Module, lr: float = LR, weight_decay: float = WEIGHT_DECAY) -> torch.optim.AdamW:
+    """AdamW over all parameters with decoupled weight decay ``weight_decay`` (thesis λ = 2.5e-3)."""
+    return torch.optim.AdamW(model.parameters(), lr=as_real(lr, "lr", low=0, low_open=True),
+                             weight_decay=as_real(weight_decay, "weight_decay", low=0))
+
+
+def make_scheduler(optimizer, T_0: int = T_0, T_mult: int = T_MULT):
+    """Cosine annealing with warm restarts, restart periods T_0, T_0·T_mult, … epochs (thesis 10, 2)."""
+    return torch.optim.lr_scheduler.CosineAnnealingWarmRestarts(optimizer, T_0=as_count(T_0, "T_0"),
+                                                                T_mult=as_count(T_mult, "T_mult"))
+
+
+def normalization(X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(x_mean, x_std, y_mean, y_std) of the training arrays (population std)."""
+    return X.mean(0), X.std(0), Y.mean(0), Y.std(0)
+
+
+@contextlib.contextmanager
+def _seeded_torch(seed: int):
+    threads = torch.get_num_threads()
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        torch.set_num_threads(1)
+        try:
+            yield
+        finally:
+            torch.set_num_threads(threads)
+
+
+def _atomic_save(obj, path: Path) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def _fingerprint(X: np.ndarray, Y: np.ndarray) -> list:
+    idx = np.linspace(0, X.shape[0] - 1, 16).astype(int)
+    return [list(X.shape), list(Y.shape), float(X[idx].sum()), float(Y[idx].sum())]
+
+
+def _mse(model: MANN, x: torch.Tensor, y: torch.Tensor, batch: int = 4096) -> float:
+    model.eval()
+    total = 0.0
+    with torch.no_grad():
+        for i in range(0, x.shape[0], batch):
+            total += float(((model(x[i:i + batch]) - y[i:i + batch]) ** 2).sum())
+    return total / (x.shape[0] * y.shape[1])
+
+
+def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None = None, out_dir=None,
+               resume: bool = False, seed: int = 0, batch_size: int = BATCH_SIZE, lr: float = LR,
+               weight_decay: float = WEIGHT_DECAY, T_0: int = T_0, T_mult: int = T_MULT,
+               progress: bool | None = None, metadata: dict | None = None, **architecture) -> MANN:
+    """Train a :class:`MANN` on physical-unit features (X (N, n), Y (N, m), e.g. from
+    ``build_features``) and return it in eval mode with ``.history`` (:class:`TrainingHistory`).
+
+    ``epochs`` defaults to ``budget(default=3, full=150)``. ``architecture`` goes to :class:`MANN`
+    (``n_experts``, ``hidden``, ``gating_hidden``, ``keep_prob``, ``gating_indices``; sizes come from
+    the arrays). ``out_dir``: folder for ``checkpoint.pt`` (written after every epoch); ``resume``
+    continues from it (the architecture and data must be the same; ValueError otherwise).
+    ``progress``: tqdm bar (None: only on a terminal or notebook). ``metadata`` is stored with
+    the model (provenance).
+    """
+    from tqdm.auto import tqdm
+
+    X_train = as_finite_array(X_train, "X_train", ndim=(2,))
+    Y_train = as_finite_array(Y_train, "Y_train", ndim=(2,))
+    if X_train.shape[0] < 2 or Y_train.shape[0] != X_train.shape[0]:
+        raise ValueError(f"X_train and Y_train must have the same number (>= 2) of rows; got {X_train.shape[0]} "
+                         f"and {Y_train.shape[0]}")
+    has_val = X_val is not None
+    if has_val:
+        X_val = check_features(X_val, X_train.shape[1], "X_val")
+        Y_val = check_features(Y_val, Y_train.shape[1], "Y_val")
+        if X_val.shape[0] != Y_val.shape[0]:
+            raise ValueError("X_val and Y_val must have the same number of rows")
+    epochs = as_count(budget(default=3, full=150) if epochs is None else epochs, "epochs")
+    batch_size = as_count(batch_size, "batch_size")
+    rng = as_rng(seed)
+    ckpt_path = None if out_dir is None else Path(out_dir) / CHECKPOINT
+    if resume and (ckpt_path is None or not ckpt_path.exists()):
+        raise FileNotFoundError(f"resume=True needs a checkpoint; {ckpt_path} does not exist")
+    with _seeded_torch(int(seed)):
+        model = MANN(input_size=X_train.shape[1], output_size=Y_train.shape[1], **architecture)
+        model.set_normalization(*normalization(X_train, Y_train))
+        optimizer = make_optimizer(model, lr, weight_decay)
+        scheduler = make_scheduler(optimizer, T_0, T_mult)
+        history = TrainingHistory()
+        fingerprint = _fingerprint(X_train, Y_train)
+        if resume:
+            ckpt = torch.load(ckpt_path, map_location="cpu", weights_only=False)
+            if ckpt["config"] != model.config or ckpt["data"] != fingerprint:
+                raise ValueError(f"{ckpt_path} was written for another architecture or training data; "
+                                 f"saved config {ckpt['config']}, this run {model.config}")
+            model.load_state_dict(ckpt["model"])
+            optimizer.load_state_dict(ckpt["optimizer"])
+            scheduler.load_state_dict(ckpt["scheduler"])
+            history = TrainingHistory(**ckpt["history"])
+            rng.bit_generator.state = ckpt["numpy_rng"]
+            torch.set_rng_state(ckpt["torch_rng"])
+        x = (torch.from_numpy(X_train.astype(np.float32)) - model.x_mean) / model.x_std
+        y = (torch.from_numpy(Y_train.astype(np.float32)) - model.y_mean) / model.y_std
+        if has_val:
+            xv = (torch.from_numpy(X_val.astype(np.float32)) - model.x_mean) / model.x_std
+            yv = (torch.from_numpy(Y_val.astype(np.float32)) - model.y_mean) / model.y_std
+        n_batches = -(-x.shape[0] // batch_size)
+        for epoch in range(history.epochs, epochs):
+            start = time.perf_counter()
+            model.train()
+            order = torch.from_numpy(rng.permutation(x.shape[0]))
+            total = 0.0
+            bar = tqdm(range(n_batches), desc=f"epoch {epoch + 1}/{epochs}", unit="batch", leave=False,
+                       disable=None if progress is None else not progress)
+            for b in bar:
+                idx = order[b * batch_size:(b + 1) * batch_size]
+                optimizer.zero_grad(set_to_none=True)
+                loss = torch.mean((model(x[idx]) - y[idx]) ** 2)
+                loss.backward()
+                optimizer.step()
+                scheduler.step(epoch + (b + 1) / n_batches)
+                total += float(loss.detach()) * idx.numel()
+            history.train_loss.append(total / x.shape[0])
+            history.val_loss.append(_mse(model, xv, yv) if has_val else float("nan"))
+            history.lr.append(optimizer.param_groups[0]["lr"])
+            history.epochs = epoch + 1
+            history.wall_time += time.perf_counter() - start
+            if ckpt_path is not None:
+                ckpt_path.parent.mkdir(parents=True, exist_ok=True)
+                _atomic_save({"config": model.config, "data": fingerprint, "model": model.state_dict(),
+                              "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
+                              "history": asdict(history), "numpy_rng": rng.bit_generator.state,
+                              "torch_rng": torch.get_rng_state(), "seed": int(seed)}, ckpt_path)
+    model.history = history
+    model.metadata = {"epochs": history.epochs, "seed": int(seed), "wall_time_s": round(history.wall_time, 1),
+                      "batch_size": batch_size, "lr": lr, "weight_decay": weight_decay, "T_0": T_0,
+                      "T_mult": T_mult, "n_train": int(X_train.shape[0]), **dict(metadata or {})}
+    return model.eval()

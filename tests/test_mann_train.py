@@ -1,0 +1,94 @@
+"""MANN training (thesis §5.5): AdamW decay actually applied, warm-restart schedule, resume = uninterrupted."""
+
+import numpy as np
+import pytest
+import torch
+
+from adherent_lite.mann.model import MANN
+from adherent_lite.mann.train import CHECKPOINT, make_optimizer, make_scheduler, normalization, train_mann
+
+ARCH = dict(n_experts=2, hidden=(16, 16), gating_hidden=(4, 4))
+
+
+def task(n=256, seed=0):
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(n, 5))
+    Y = np.column_stack([np.sin(X[:, 0]) + X[:, 1] * X[:, 2], np.cos(X[:, 3]), 3 * X[:, 4] + 10])
+    return X, Y
+
+
+def test_weight_decay_is_applied_every_step():
+    torch.manual_seed(0)
+    net = MANN(input_size=5, output_size=3, **ARCH)
+    opt = make_optimizer(net)
+    assert all(g["weight_decay"] == 2.5e-3 and g["lr"] == 1e-4 for g in opt.param_groups)
+    assert sum(len(g["params"]) for g in opt.param_groups) == len(list(net.parameters()))
+    before = [p.detach().clone() for p in net.parameters()]
+    for p in net.parameters():
+        p.grad = torch.zeros_like(p)  # no gradient: Adam moves nothing, only the decay acts
+    opt.step()
+    for p, p0 in zip(net.parameters(), before):
+        assert torch.allclose(p, p0 * (1 - 1e-4 * 2.5e-3), rtol=0, atol=1e-12)
+        assert not torch.equal(p, p0)
+
+
+def test_warm_restart_schedule():
+    net = torch.nn.Linear(1, 1)
+    opt = make_optimizer(net)
+    sched = make_scheduler(opt)
+    lrs = []
+    for epoch in range(72):
+        lrs.append(opt.param_groups[0]["lr"])
+        opt.step()
+        sched.step(epoch + 1)
+    lrs = np.array(lrs)
+    assert lrs[0] == pytest.approx(1e-4)
+    assert lrs[5] == pytest.approx(0.5e-4)  # half-way through the first cycle of 10
+    for restart in (10, 30, 70):  # T_i = 10, T_mul = 2
+        assert lrs[restart] == pytest.approx(1e-4) and lrs[restart - 1] < 0.05e-4
+    assert lrs[20] == pytest.approx(0.5e-4)
+
+
+def test_loss_decreases_and_statistics_come_from_the_training_arrays():
+    X, Y = task(600)
+    net = train_mann(X[:500], Y[:500], X[500:], Y[500:], epochs=6, lr=1e-2, **ARCH)
+    h = net.history
+    assert h.epochs == 6 and len(h.train_loss) == len(h.val_loss) == len(h.lr) == 6
+    assert h.train_loss[-1] < 0.8 * h.train_loss[0]  # dropout 0.3 on 5 inputs keeps the train loss high
+    assert h.val_loss[-1] < 0.85 * h.val_loss[0]
+    xm, xs, ym, ys = normalization(X[:500], Y[:500])
+    assert np.allclose(net.x_mean.numpy(), xm, atol=1e-6) and np.allclose(net.y_std.numpy(), ys, atol=1e-5)
+    assert not net.training
+    assert net.metadata["epochs"] == 6 and net.metadata["weight_decay"] == 2.5e-3
+
+
+def test_resume_gives_the_same_result_as_an_uninterrupted_run(tmp_path):
+    X, Y = task(100)
+    full = train_mann(X, Y, epochs=3, seed=3, out_dir=tmp_path / "a", **ARCH)
+    train_mann(X, Y, epochs=1, seed=3, out_dir=tmp_path / "b", **ARCH)
+    assert (tmp_path / "b" / CHECKPOINT).exists() and not (tmp_path / "b" / (CHECKPOINT + ".tmp")).exists()
+    resumed = train_mann(X, Y, epochs=3, seed=3, out_dir=tmp_path / "b", resume=True, **ARCH)
+    for (k, a), (_, b) in zip(full.state_dict().items(), resumed.state_dict().items()):
+        assert torch.equal(a, b), k
+    assert resumed.history.train_loss == full.history.train_loss
+    other = train_mann(X, Y, epochs=1, seed=4, **ARCH)
+    assert not torch.equal(other.layers[0].weight, train_mann(X, Y, epochs=1, seed=3, **ARCH).layers[0].weight)
+    ckpt = torch.load(tmp_path / "a" / CHECKPOINT, weights_only=False)
+    assert ckpt["optimizer"]["param_groups"][0]["weight_decay"] == 2.5e-3
+
+
+def test_bad_input(tmp_path):
+    X, Y = task(20)
+    with pytest.raises(ValueError, match="X_train and Y_train must have the same number"):
+        train_mann(X, Y[:10], epochs=1, **ARCH)
+    with pytest.raises(ValueError, match="X_train must be finite"):
+        train_mann(np.full_like(X, np.nan), Y, epochs=1, **ARCH)
+    with pytest.raises(ValueError, match=r"X_val must have shape \(N, 5\)"):
+        train_mann(X, Y, X[:, :4], Y, epochs=1, **ARCH)
+    with pytest.raises(FileNotFoundError, match="resume=True needs a checkpoint"):
+        train_mann(X, Y, epochs=1, out_dir=tmp_path, resume=True, **ARCH)
+    train_mann(X, Y, epochs=1, out_dir=tmp_path, **ARCH)
+    with pytest.raises(ValueError, match="another architecture or training data"):
+        train_mann(X, Y, epochs=2, out_dir=tmp_path, resume=True, n_experts=3, hidden=(16, 16), gating_hidden=(4, 4))
+    with pytest.raises(ValueError, match="epochs must be >= 1"):
+        train_mann(X, Y, epochs=0, **ARCH)
