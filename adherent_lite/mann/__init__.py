@@ -7,6 +7,8 @@
 
 from __future__ import annotations
 
+import importlib
+
 from adherent_lite.mann.features import (LAYOUT, WINDOW_OFFSETS, WINDOW_TIMES, FeatureLayout, build_features,
                                          chest_rotations, facing_directions, feature_frames, feature_layout,
                                          future_length, planar_rotation, signed_angle, to_local, to_world)
@@ -27,3 +29,18 @@ __all__ = [
     "future_length",
     "signed_angle",
 ]
+
+# torch-backed modules load on first use (importing adherent_lite.mann stays light)
+_LAZY = {
+    "MANN": "model", "load_mann": "model", "load_pretrained_mann": "model",
+    "train_mann": "train", "TrainingHistory": "train",
+    "desired_trajectory": "joystick", "blend": "joystick",
+    "TrajectoryGenerator": "generator", "GeneratorState": "generator",
+}
+__all__ += list(_LAZY)
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(f"adherent_lite.mann.{_LAZY[name]}"), name)
+    raise AttributeError(f"module 'adherent_lite.mann' has no attribute {name!r}")

@@ -17,9 +17,9 @@ rather than a subset x̂, so ``gating_indices=None`` (the default) means all 137
 of column indices selects a subset x̂ (as in the original MANN, which gated on foot velocities).
 
 Blending without per-sample weight matrices: a blended layer is linear in the experts, so
-(Σₖ θₖ Wₖ) h = Σₖ θₖ (Wₖ h) = [θ₁h; …; θ_K h]ᵀ [W₁ᵀ; …; W_Kᵀ]. :class:`BlendedLinear` forms
-the K·n vector θ ⊗ h and multiplies it by the experts stacked along their input dimension: one
-matrix product per layer, whatever the batch, and never an (N, out, in) tensor.
+(Σₖ θₖ Wₖ) h + Σₖ θₖ bₖ = Σₖ θₖ (Wₖ h + bₖ). :class:`BlendedLinear` computes all K experts' outputs
+with one matrix product (the experts stacked along their output dimension, a view of the (K, out,
+in) weight) and blends them with θ: K times a plain layer's work, and never an (N, out, in) tensor.
 
 Normalization: the network itself works on z-scored features; ``x_mean``, ``x_std``, ``y_mean``,
 ``y_std`` are buffers saved with the weights (set from the training split, :meth:`MANN.set_normalization`)
@@ -68,9 +68,9 @@ class BlendedLinear(nn.Module):
 
     def forward(self, x: torch.Tensor, theta: torch.Tensor) -> torch.Tensor:
         n = x.shape[0]
-        mixed = (theta.unsqueeze(2) * x.unsqueeze(1)).reshape(n, self.n_experts * self.in_features)
-        stacked = self.weight.transpose(1, 2).reshape(self.n_experts * self.in_features, self.out_features)
-        return mixed @ stacked + theta @ self.bias
+        every = F.linear(x, self.weight.reshape(self.n_experts * self.out_features, self.in_features))
+        every = every.reshape(n, self.n_experts, self.out_features) + self.bias  # each expert's W_k x + b_k
+        return torch.einsum("nk,nko->no", theta, every)
 
     def extra_repr(self) -> str:
         return f"in_features={self.in_features}, out_features={self.out_features}, n_experts={self.n_experts}"
@@ -219,6 +219,16 @@ def load_mann(path: str | os.PathLike) -> MANN:
     model = MANN(**ckpt["config"])
     model.load_weights(ckpt)
     return model.eval()
+
+
+PRETRAINED = ("mann", "mann_icub_v2_7.pt")
+
+
+def load_pretrained_mann() -> MANN:
+    """The MANN shipped in ``data/mann/`` (provenance in ``data/README.md`` and in ``.metadata``)."""
+    from adherent_lite.budget import data_path
+
+    return load_mann(data_path(*PRETRAINED))
 
 
 def check_features(X, size: int, name: str) -> np.ndarray:

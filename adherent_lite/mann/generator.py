@@ -1,0 +1,218 @@
+"""Interactive trajectory generation with a trained MANN (thesis §5.4, Fig. 5.2, autoregressive loop).
+
+Each :meth:`TrajectoryGenerator.step` (one 60 Hz frame) does:
+
+1. **User input** — the joystick's motion and facing directions become u = {P*, D*, V*}
+   (:func:`~adherent_lite.mann.joystick.desired_trajectory`), blended with the future part of the
+   previous output y_{i−1} by Ψ of Eq. (5.4.3) (τ_P 1.5, τ_D 1.3, τ_V 1.3; blended facing
+   directions are re-normalized to unit length).
+2. **Input** x_i of Eq. (5.4.1) — the past half of the window (frames −50 … 0 of the generated
+   motion, :data:`~adherent_lite.mann.features.WINDOW_OFFSETS`) in the current local frame L, the
+   blended future half, the future length l and the joint state {s_{i−1}, ṡ_{i−1}} of the
+   previous output. Past velocities are backward differences of the generated ground positions.
+3. **Network** — blending coefficients θ_i and y_i (the normalization inside the model).
+4. **Stop detection** — if ‖y_i − y_{i−1}‖ < 0.05 (z-scored outputs, so that the threshold does not
+   depend on units) the base yaw rate is set to 0: no residual in-place rotation when stopped.
+5. **Configuration** — s_i becomes the joint positions; the base yaw integrates ḃ_i (roll and
+   pitch are zero, §5.4.1); the base position comes from the kinematically feasible procedure of
+   §5.3.1 (:class:`~adherent_lite.retarget.base.FeasibleBase`, the same code retargeting uses),
+   which also gives the support foot and contact vertex.
+6. **Local frame** — the new facing direction (base −x and chest +z, forward kinematics) and
+   ground position define L for the next input.
+
+The robot starts standing at the origin facing +x (the base yaw is chosen so that the facing
+direction, which the torso posture also affects, is exactly +x), with the past window at rest and
+the posture ``initial_joints`` (default: ``model.metadata["initial_joints"]`` when the training
+stored one, else the mean joint posture of the training outputs).
+
+>>> import numpy as np
+>>> from adherent_lite.mann.model import MANN
+>>> gen = TrajectoryGenerator(MANN(hidden=(8, 8), gating_hidden=(4, 4)))
+>>> s = gen.step(motion_direction=(1.0, 0.0), facing_direction=(1.0, 0.0))
+>>> round(s.time, 4), s.base_pose.shape, s.joint_positions.shape, s.support_foot in ("left", "right")
+(0.0167, (4, 4), (32,), True)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from adherent_lite.checks import as_array
+from adherent_lite.mann import joystick
+from adherent_lite.mann.features import CURRENT, FPS, LAYOUT, WINDOW_OFFSETS, facing_directions
+from adherent_lite.mann.model import MANN
+from adherent_lite.retarget.base import FeasibleBase
+from adherent_lite.retarget.trajectory import RetargetedTrajectory
+
+STOP_THRESHOLD = 0.05
+BASE_UPRIGHT = np.diag([-1.0, -1.0, 1.0])  # root_link's frontal −x along world +x, z up
+PAST = WINDOW_OFFSETS[:CURRENT + 1]          # frame offsets −50 … 0
+
+
+@dataclass(frozen=True)
+class GeneratorState:
+    """One generated frame: ``time`` [s], ``base_pose`` (4, 4) ᴵH_B, ``joint_positions`` and
+    ``joint_velocities`` (32,) (the network's s_i, ṡ_i), ``support_foot`` / ``support_vertex`` /
+    ``contact_point`` of §5.3.1, ``blending`` θ_i (K,) (NaN for the initial frame, which no prediction made), ``facing_direction`` (2,) in the world,
+    ``stopped`` (the stop detection fired), ``future`` (6, 2) the blended future ground positions
+    of the input, in the world frame."""
+
+    time: float
+    base_pose: np.ndarray
+    joint_positions: np.ndarray
+    joint_velocities: np.ndarray
+    support_foot: str
+    support_vertex: int
+    contact_point: np.ndarray
+    blending: np.ndarray
+    facing_direction: np.ndarray
+    stopped: bool
+    future: np.ndarray
+
+
+def _rz(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+class TrajectoryGenerator:
+    """Autoregressive MANN generation driven by joystick directions (module docstring).
+
+    ``model``: a trained :class:`~adherent_lite.mann.model.MANN` with the thesis sizes (137 → 101).
+    ``robot``: default iCub v2.7. ``stop_threshold``: τ_stop. :meth:`step` returns a
+    :class:`GeneratorState`; :meth:`trajectory` returns all frames (the initial one at t = 0 included)
+    as a 60 Hz :class:`~adherent_lite.retarget.RetargetedTrajectory` whose joint velocities are the
+    network's ṡ, ``orientation_errors`` zeros (no human target) and ``metadata`` holds the
+    blending coefficients, joystick inputs and stop flags.
+    """
+
+    def __init__(self, model: MANN, robot=None, initial_joints=None, stop_threshold: float = STOP_THRESHOLD):
+        from adherent_lite.robots import icub
+
+        if not isinstance(model, MANN):
+            raise TypeError(f"model must be a MANN (e.g. load_pretrained_mann()); got {type(model).__name__}")
+        if (model.input_size, model.output_size) != (LAYOUT.input_size, LAYOUT.output_size):
+            raise ValueError(f"model must map {LAYOUT.input_size} inputs to {LAYOUT.output_size} outputs "
+                             f"(Eqs. 5.4.1/5.4.2); got {model.input_size} -> {model.output_size}")
+        self.model = model.eval()
+        self.robot = robot or icub()
+        self.stop_threshold = float(stop_threshold)
+        if initial_joints is None:
+            stored = getattr(model, "metadata", {}).get("initial_joints")
+            initial_joints = stored if stored is not None else model.y_mean[LAYOUT.y["s"]].numpy()
+        s0 = as_array(initial_joints, (self.robot.n_joints,), "initial_joints")
+        self._base = FeasibleBase(self.robot)
+        self._chest = self.robot.frame_id("chest")
+        self._dt = 1.0 / FPS
+        # face +x exactly: undo the yaw the posture gives the facing direction
+        self._yaw = 0.0
+        self._yaw = -float(np.arctan2(*self._facing(BASE_UPRIGHT, s0)[::-1]))
+        R = _rz(self._yaw) @ BASE_UPRIGHT
+        position = self._base.start(R, s0, (0.0, 0.0))
+        self._facing_now = self._facing(R, s0)
+        self._history_xy = np.zeros((-PAST[0] + 1, 2))          # ground positions, oldest first
+        self._history_dir = np.tile(self._facing_now, (-PAST[0] + 1, 1))
+        self._history_vel = np.zeros((-PAST[0] + 1, 2))
+        r = WINDOW_OFFSETS.size - CURRENT - 1
+        self._future = (np.zeros((r, 2)), np.tile([1.0, 0.0], (r, 1)), np.zeros((r, 2)))  # at rest
+        self._joints = (s0, np.zeros_like(s0))
+        self._y_prev = None
+        self.last_input = None
+        self._frames, self._inputs = [], []
+        self._record(0.0, R, position, s0, np.zeros_like(s0), np.full(model.n_experts, np.nan), False,
+                     np.zeros((r, 2)), (0.0, 0.0), (0.0, 0.0))
+
+    # -- kinematics ----------------------------------------------------------------------------------
+    def _facing(self, R_base, s) -> np.ndarray:
+        """World facing direction of base orientation R_base and joints s (§5.4.1)."""
+        import pinocchio as pin
+
+        kin = self._base.kinematics
+        kin.relative_vertices(R_base, s)  # forward kinematics at (R_base, s)
+        R_chest = pin.updateFramePlacement(kin.model, kin.data, self._chest).rotation
+        return facing_directions(R_base, R_chest)
+
+    # -- the loop ------------------------------------------------------------------------------------
+    def _input(self, u: joystick.DesiredTrajectory) -> np.ndarray:
+        c, s = self._facing_now
+        R = np.array([[c, -s], [s, c]])  # ᴵR_L
+        idx = PAST - PAST[0]
+        past_p = (self._history_xy[idx] - self._history_xy[-1]) @ R
+        past_d = self._history_dir[idx] @ R
+        past_v = self._history_vel[idx] @ R
+        P = joystick.blend(self._future[0], u.positions, joystick.TAU_P)
+        D = joystick.blend(self._future[1], u.directions, joystick.TAU_D)
+        D /= np.linalg.norm(D, axis=1, keepdims=True)
+        V = joystick.blend(self._future[2], u.velocities, joystick.TAU_V)
+        full_p = np.vstack([past_p, P])
+        length = np.linalg.norm(np.diff(full_p[CURRENT:], axis=0), axis=1).sum()
+        flat = LAYOUT.flatten
+        return np.concatenate([flat(full_p), flat(np.vstack([past_d, D])), flat(np.vstack([past_v, V])),
+                               [length], self._joints[0], self._joints[1]])
+
+    def step(self, motion_direction=(0.0, 0.0), facing_direction=(1.0, 0.0)) -> GeneratorState:
+        """Generate the next frame for joystick directions in the local frame (x forward, y left):
+        ``motion_direction`` with norm ≤ 1 ((0, 0) = stop) and ``facing_direction`` (any non-zero
+        vector, its angle limited as in §5.4.2; (0, 0) = keep facing forward)."""
+        u = joystick.desired_trajectory(motion_direction, facing_direction)
+        x = self._input(u)
+        self.last_input = x
+        model = self.model
+        with torch.inference_mode():
+            xn = (torch.from_numpy(x.astype(np.float32)).unsqueeze(0) - model.x_mean) / model.x_std
+            theta = model.gate(xn)
+            yn = model.motion(xn, theta)[0]
+            y = (yn * model.y_std + model.y_mean).numpy().astype(np.float64)
+        stopped = self._y_prev is not None and float(torch.linalg.vector_norm(yn - self._y_prev)) < self.stop_threshold
+        self._y_prev = yn
+        c, sn = self._facing_now
+        future_world = LAYOUT.points(x[LAYOUT.x["P"]])[CURRENT + 1:] @ np.array([[c, sn], [-sn, c]]) \
+            + self._history_xy[-1]
+        s, s_dot = y[LAYOUT.y["s"]], y[LAYOUT.y["s_dot"]]
+        self._yaw += 0.0 if stopped else float(y[LAYOUT.y["yaw_rate"]][0]) * self._dt
+        R = _rz(self._yaw) @ BASE_UPRIGHT
+        position = self._base.step(R, s)
+        facing = self._facing(R, s)
+        xy = position[:2]
+        self._history_vel = np.vstack([self._history_vel[1:], (xy - self._history_xy[-1]) / self._dt])
+        self._history_xy = np.vstack([self._history_xy[1:], xy])
+        self._history_dir = np.vstack([self._history_dir[1:], facing])
+        points = LAYOUT.points
+        self._future = (points(y[LAYOUT.y["P"]]), points(y[LAYOUT.y["D"]]), points(y[LAYOUT.y["V"]]))
+        self._joints = (s, s_dot)
+        self._facing_now = facing
+        return self._record(self._frames[-1].time + self._dt, R, position, s, s_dot, theta[0].numpy().astype(float),
+                            stopped, future_world, motion_direction, facing_direction)
+
+    def _record(self, t, R, position, s, s_dot, theta, stopped, future, motion, facing) -> GeneratorState:
+        H = np.eye(4)
+        H[:3, :3], H[:3, 3] = R, position
+        state = GeneratorState(float(t), H, s, s_dot, self._base.foot, self._base.vertex, self._base.contact.copy(),
+                               theta, self._facing_now.copy(), bool(stopped), future)
+        self._frames.append(state)
+        self._inputs.append((tuple(map(float, motion)), tuple(map(float, facing))))
+        return state
+
+    @property
+    def states(self) -> list[GeneratorState]:
+        """All generated frames so far, the initial standing one first."""
+        return list(self._frames)
+
+    def trajectory(self) -> RetargetedTrajectory:
+        """Everything generated so far as a 60 Hz RetargetedTrajectory (class docstring)."""
+        f = self._frames
+        n = len(f)
+        return RetargetedTrajectory(
+            t=np.arange(n) * self._dt, base_poses=np.array([s.base_pose for s in f]),
+            joint_positions=np.array([s.joint_positions for s in f]),
+            joint_velocities=np.array([s.joint_velocities for s in f]),
+            support_foot=np.array([s.support_foot for s in f]), support_vertex=np.array([s.support_vertex for s in f]),
+            contact_points=np.array([s.contact_point for s in f]), orientation_errors=np.zeros((n, 12)),
+            joint_names=self.robot.joint_names, base_method="feasible", source="MANN trajectory generator",
+            metadata={"blending": np.array([s.blending for s in f]), "stopped": np.array([s.stopped for s in f]),
+                      "motion_direction": np.array([m for m, _ in self._inputs]),
+                      "facing_direction": np.array([d for _, d in self._inputs])})
+
