@@ -40,7 +40,7 @@ import numpy as np
 import torch
 
 from adherent_lite.budget import budget
-from adherent_lite.checks import as_count, as_finite_array, as_real, as_rng
+from adherent_lite.checks import as_count, as_finite_array, as_real, as_rng, int_seed
 from adherent_lite.mann.model import MANN, check_features
 
 LR, WEIGHT_DECAY, T_0, T_MULT, BATCH_SIZE = 1e-4, 2.5e-3, 10, 2, 32
@@ -138,11 +138,12 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
             raise ValueError("X_val and Y_val must have the same number of rows")
     epochs = as_count(budget(default=3, full=150) if epochs is None else epochs, "epochs")
     batch_size = as_count(batch_size, "batch_size")
+    seed = int_seed(seed)
     rng = as_rng(seed)
     ckpt_path = None if out_dir is None else Path(out_dir) / CHECKPOINT
     if resume and (ckpt_path is None or not ckpt_path.exists()):
         raise FileNotFoundError(f"resume=True needs a checkpoint; {ckpt_path} does not exist")
-    with _seeded_torch(int(seed)):
+    with _seeded_torch(seed):
         model = MANN(input_size=X_train.shape[1], output_size=Y_train.shape[1], **architecture)
         model.set_normalization(*normalization(X_train, Y_train))
         optimizer = make_optimizer(model, lr, weight_decay)
@@ -191,9 +192,9 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
                 _atomic_save({"config": model.config, "data": fingerprint, "model": model.state_dict(),
                               "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
                               "history": asdict(history), "numpy_rng": rng.bit_generator.state,
-                              "torch_rng": torch.get_rng_state(), "seed": int(seed)}, ckpt_path)
+                              "torch_rng": torch.get_rng_state(), "seed": seed}, ckpt_path)
     model.history = history
-    model.metadata = {"epochs": history.epochs, "seed": int(seed), "wall_time_s": round(history.wall_time, 1),
+    model.metadata = {"epochs": history.epochs, "seed": seed, "wall_time_s": round(history.wall_time, 1),
                       "batch_size": batch_size, "lr": lr, "weight_decay": weight_decay, "T_0": T_0,
                       "T_mult": T_mult, "n_train": int(X_train.shape[0]), **dict(metadata or {})}
     return model.eval()
