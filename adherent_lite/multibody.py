@@ -1,5 +1,7 @@
 """Floating-base multi-body kinematics and centroidal quantities from scratch (thesis §1.2).
 
+Taught in ``book/02_multibody.ipynb``.
+
 :class:`KinematicTree` rebuilds the kinematic tree of a free-floating robot from the topology stored
 in a pinocchio model (parents, joint placements, joint axes, link inertias, frames) and then computes
 everything with numpy and :mod:`adherent_lite.rigid` only:
@@ -10,12 +12,12 @@ everything with numpy and :mod:`adherent_lite.rigid` only:
 * centre of mass (Eq. 1.2.33), centroidal momentum matrix (Eq. 1.2.34, with 6D inertias Eq. 1.2.30)
   and the right-hand side of the centroidal dynamics (Eq. 1.2.36).
 
-:class:`PinocchioKinematics` is the fast path: the same methods and conventions, computed by
-pinocchio's C++ algorithms, plus the mass matrix and bias forces of Eq. (1.2.25).
+The fast path with the same conventions, on pinocchio, is :mod:`adherent_lite.kinematics`; the
+tree is its independent oracle (and the other way round).
 :func:`integrate_configuration` steps q with a constant system velocity and
 :func:`numerical_jacobian` is the finite-difference oracle of any forward-kinematics function.
 
-Conventions (DESIGN §3): ``H_base`` is ᴵH_B (4×4), ``s`` the joint positions in ``joint_names``
+Conventions (``docs/architecture.md``): ``H_base`` is ᴵH_B (4×4), ``s`` the joint positions in ``joint_names``
 order (pinocchio's depth-first order). System velocities of size 6 + n are either
 
 ``"mixed"``  ν = [ᴵȯ_B; ᴵω_{I,B}; ṡ]           (Eq. 1.2.16, the default), or
@@ -49,11 +51,12 @@ _AXIS_JOINTS = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0)
 
 
 # --------------------------------------------------------------------------------------------
-# validation helpers shared by the from-scratch tree and the pinocchio fast path
+# validation helpers shared by the from-scratch tree and the fast path (adherent_lite.kinematics)
 # --------------------------------------------------------------------------------------------
 
 
-def _check_system_representation(representation) -> str:
+def check_system_representation(representation) -> str:
+    """Return ``representation`` if it is a system-velocity representation ("mixed" or "left")."""
     if not isinstance(representation, str) or representation not in SYSTEM_REPRESENTATIONS:
         raise ValueError(
             "representation must be 'mixed' (nu = [d/dt p_B; omega_B inertial; s_dot], Eq. 1.2.16) or "
@@ -62,7 +65,8 @@ def _check_system_representation(representation) -> str:
     return representation
 
 
-def _lookup(name, index: dict[str, int], kind: str) -> int:
+def lookup(name, index: dict[str, int], kind: str) -> int:
+    """``index[name]``; TypeError for a non-string, ValueError naming close matches for an unknown name."""
     if not isinstance(name, str):
         raise TypeError(f"{kind} name must be a string; got {type(name).__name__}")
     try:
@@ -73,27 +77,13 @@ def _lookup(name, index: dict[str, int], kind: str) -> int:
         raise ValueError(f"unknown {kind} {name!r}{hint}") from None
 
 
-def _check_configuration(H_base, s, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+def check_configuration(H_base, s, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
     """Validate q = (ᴵH_B, s) of Eq. (1.2.13)."""
     return rigid.as_transform(H_base, "H_base"), checks.as_array(s, (n_joints,), "s")
 
 
-def pinocchio_configuration(H_base, s) -> np.ndarray:
-    """pinocchio's free-flyer configuration ``[p, quaternion (x, y, z, w), s]`` from q = (ᴵH_B, s).
-
-    >>> pinocchio_configuration(np.eye(4), np.zeros(2))
-    array([0., 0., 0., 0., 0., 0., 1., 0., 0.])
-    """
-    import pinocchio as pin
-
-    H_base = rigid.as_transform(H_base, "H_base")
-    s = np.asarray(s, dtype=float)
-    if s.ndim != 1 or not np.all(np.isfinite(s)):
-        raise ValueError(f"s must be a finite 1-D joint vector; got shape {s.shape}")
-    return np.concatenate([H_base[:3, 3], pin.Quaternion(H_base[:3, :3]).coeffs(), s])
-
-
-def _check_wrenches(contact_frames, wrenches) -> tuple[tuple[str, ...], np.ndarray]:
+def check_wrenches(contact_frames, wrenches) -> tuple[tuple[str, ...], np.ndarray]:
+    """Validate contact frame names (a sequence, not a string) and one [force; torque] row per frame."""
     if isinstance(contact_frames, str):
         raise TypeError("contact_frames must be a sequence of frame names (e.g. ['l_sole', 'r_sole']), not a string")
     contact_frames = tuple(contact_frames)
@@ -101,23 +91,32 @@ def _check_wrenches(contact_frames, wrenches) -> tuple[tuple[str, ...], np.ndarr
     return contact_frames, wrenches
 
 
-def _base_to_representation(J: np.ndarray, H_base: np.ndarray, representation: str) -> np.ndarray:
+def base_velocity_map(H_base) -> np.ndarray:
+    """ᴮX_{B[I]} = blockdiag(ᴵR_Bᵀ, ᴵR_Bᵀ) (Eq. 1.1.37), with ᴮν_base = ᴮX_{B[I]} ν_base (Eqs. 1.2.15-1.2.16).
+
+    Equals ``rigid.velocity_representation_transform(H_base, "mixed", "left")``, built without checks
+    (the fast path calls it once per configuration).
+    """
+    T = np.zeros((6, 6))
+    T[:3, :3] = T[3:, 3:] = H_base[:3, :3].T
+    return T
+
+
+def base_to_representation(J: np.ndarray, H_base: np.ndarray, representation: str) -> np.ndarray:
     """Right-multiply a matrix acting on the left system velocity ᴮν by blockdiag(ᴮX_{B[I]}, I_n).
 
-    The result acts on the system velocity of ``representation`` (Eq. 1.2.24a, right factor).
-    ᴮX_{B[I]} = blockdiag(ᴵR_Bᵀ, ᴵR_Bᵀ) (Eq. 1.1.37; ``rigid.velocity_representation_transform(H_base,
-    "mixed", "left")``) is applied block-wise here: this sits on the fast path's hot loop.
+    The result acts on the system velocity of ``representation`` (Eq. 1.2.24a, right factor; see
+    :func:`base_velocity_map`): only the six base columns change. ``J`` may be a stack
+    (..., rows, 6 + n); it is not modified.
     """
     if representation == "left":
         return J
-    R = H_base[:3, :3]
     out = J.copy()
-    out[:, :3] = J[:, :3] @ R.T
-    out[:, 3:6] = J[:, 3:6] @ R.T
+    out[..., :6] = J[..., :6] @ base_velocity_map(H_base)
     return out
 
 
-def _centroidal_rate(H_contacts, x_com, wrenches, mass: float, gravity, representation: str) -> np.ndarray:
+def centroidal_rate(H_contacts, x_com, wrenches, mass: float, gravity, representation: str) -> np.ndarray:
     """ᴳ̄ḣ = Σ_k ᴳ̄X^{C_k} f_k + m ḡ (Eq. 1.2.36) for contact poses ᴵH_{C_k} and wrenches f_k.
 
     ``representation`` "mixed" means f_k = _{C_k[I]}f (force and torque about o_{C_k}, world axes,
@@ -148,7 +147,7 @@ def integrate_configuration(H_base, s, nu, dt: float, representation: str = "mix
     >>> H[:3, 3], s
     (array([2., 0., 0.]), array([1., 0.]))
     """
-    representation = _check_system_representation(representation)
+    representation = check_system_representation(representation)
     H_base = rigid.as_transform(H_base, "H_base")
     s = checks.as_array(s, np.shape(s), "s")
     nu = checks.as_array(nu, (6 + s.size,), "nu")
@@ -168,7 +167,7 @@ def numerical_jacobian(forward_kinematics, H_base, s, representation: str = "mix
     velocity of the central difference Ḣ_F, left-trivialized (``rigid.left_trivialized_velocity``) or
     mixed (``rigid.mixed_velocity``). Truncation error O(eps²), round-off ~1e-16/eps.
     """
-    representation = _check_system_representation(representation)
+    representation = check_system_representation(representation)
     H_base = rigid.as_transform(H_base, "H_base")
     s = checks.as_array(s, np.shape(s), "s")
     H_F = forward_kinematics(H_base, s)
@@ -297,7 +296,7 @@ class KinematicTree:
     # ---- topology (§1.2, Figs. 1.2-1.3) ------------------------------------------------------
     def link_number(self, link: str) -> int:
         """ρ_l(link): the base is 0, every other link has a higher number than its parent."""
-        return _lookup(link, self._link_index, "link")
+        return lookup(link, self._link_index, "link")
 
     def parent(self, link: str) -> str | None:
         """λ_B(link), the parent link; None for the base (λ_B is defined on L \\ {B})."""
@@ -327,7 +326,7 @@ class KinematicTree:
 
     def frame_link(self, frame: str) -> str:
         """The link a frame is rigidly attached to (``"l_sole"`` → ``"l_ankle_2"`` on iCub)."""
-        return self.link_names[self.frame_links[_lookup(frame, self._frame_index, "frame")]]
+        return self.link_names[self.frame_links[lookup(frame, self._frame_index, "frame")]]
 
     def tree_layout(self) -> np.ndarray:
         """(n_links, 2) positions for drawing the tree as a graph (Fig. 1.3): leaves at consecutive
@@ -347,7 +346,7 @@ class KinematicTree:
 
     # ---- kinematics --------------------------------------------------------------------------
     def _frame(self, frame: str) -> int:
-        return _lookup(frame, self._frame_index, "frame")
+        return lookup(frame, self._frame_index, "frame")
 
     def parent_to_child_transforms(self, s) -> np.ndarray:
         """(n_links, 4, 4): ^{λ(L_i)}H_{L_i}(s_i) = tree transform · joint transform (Eqs. 1.2.3-1.2.5).
@@ -370,7 +369,7 @@ class KinematicTree:
 
     def link_poses(self, H_base, s) -> np.ndarray:
         """(n_links, 4, 4) world poses ᴵH_{L_i}(q) of all links, ordered as ``link_names`` (Eq. 1.2.18)."""
-        H_base, s = _check_configuration(H_base, s, self.n_joints)
+        H_base, s = check_configuration(H_base, s, self.n_joints)
         return self._link_poses(H_base, self.parent_to_child_transforms(s))
 
     def forward_kinematics(self, H_base, s, frame: str) -> np.ndarray:
@@ -414,9 +413,9 @@ class KinematicTree:
         Peer: ``pin.computeFrameJacobian`` with ``LOCAL`` / ``LOCAL_WORLD_ALIGNED`` (whose base
         columns act on the left base twist; see :class:`PinocchioKinematics`).
         """
-        representation = _check_system_representation(representation)
+        representation = check_system_representation(representation)
         f = self._frame(frame)
-        H_base, s = _check_configuration(H_base, s, self.n_joints)
+        H_base, s = check_configuration(H_base, s, self.n_joints)
         local = self.parent_to_child_transforms(s)
         link = self.frame_links[f]
         J_link = self._link_jacobians(local, self._path_indices(link))[link]
@@ -424,7 +423,7 @@ class KinematicTree:
         if representation == "left":
             return J
         H_F = self._link_poses(H_base, local)[link] @ self.frame_placements[f]
-        return _base_to_representation(rigid.velocity_representation_transform(H_F, "left", "mixed") @ J, H_base, "mixed")
+        return base_to_representation(rigid.velocity_representation_transform(H_F, "left", "mixed") @ J, H_base, "mixed")
 
     def _com(self, H_links: np.ndarray) -> np.ndarray:
         points = np.einsum("kij,kj->ki", H_links[:, :3, :3], self.link_coms) + H_links[:, :3, 3]
@@ -443,8 +442,8 @@ class KinematicTree:
         same. Erratum Eq. (1.2.34c): J_CMM is 6×(6+n), not 6×n. Peer: ``pin.computeCentroidalMap``
         (which acts on the left velocity).
         """
-        representation = _check_system_representation(representation)
-        H_base, s = _check_configuration(H_base, s, self.n_joints)
+        representation = check_system_representation(representation)
+        H_base, s = check_configuration(H_base, s, self.n_joints)
         local = self.parent_to_child_transforms(s)
         H = self._link_poses(H_base, local)
         J = self._link_jacobians(local, range(self.n_links))
@@ -452,7 +451,7 @@ class KinematicTree:
         h_B = sum(rigid.force_transform(H_B_inv @ H[i]) @ self.spatial_inertias[i] @ J[i] for i in range(self.n_links))
         H_G_B = H_base.copy()
         H_G_B[:3, 3] -= self._com(H)  # ᴳ̄H_B
-        return _base_to_representation(rigid.force_transform(H_G_B) @ h_B, H_base, representation)
+        return base_to_representation(rigid.force_transform(H_G_B) @ h_B, H_base, representation)
 
     def centroidal_dynamics(self, H_base, s, contact_frames: Sequence[str], wrenches,
                             representation: str = "mixed") -> np.ndarray:
@@ -464,12 +463,12 @@ class KinematicTree:
         the coordinates of C_k, exactly as printed in Eq. (1.2.36b). ḡ = [g; 0] uses the model's
         gravity vector g (``self.gravity``).
         """
-        representation = _check_system_representation(representation)
-        contact_frames, wrenches = _check_wrenches(contact_frames, wrenches)
+        representation = check_system_representation(representation)
+        contact_frames, wrenches = check_wrenches(contact_frames, wrenches)
         idx = [self._frame(c) for c in contact_frames]
         H = self.link_poses(H_base, s)
         H_contacts = H[self.frame_links[idx]] @ self.frame_placements[idx]
-        return _centroidal_rate(H_contacts, self._com(H), wrenches, self.mass, self.gravity, representation)
+        return centroidal_rate(H_contacts, self._com(H), wrenches, self.mass, self.gravity, representation)
 
     def skeleton_segments(self, H_base, s, frames: Sequence[str] = ()) -> np.ndarray:
         """(n_links − 1 + len(frames), 2, 3) segments for a stick figure: for every link, its
@@ -483,136 +482,3 @@ class KinematicTree:
         segments = [np.stack([o[self.parent_indices[i]], o[i]]) for i in range(1, self.n_links)]
         segments += [np.stack([o[self.frame_links[f]], (H[self.frame_links[f]] @ self.frame_placements[f])[:3, 3]]) for f in idx]
         return np.array(segments).reshape(-1, 2, 3)
-
-
-# --------------------------------------------------------------------------------------------
-# the fast path
-# --------------------------------------------------------------------------------------------
-
-
-class PinocchioKinematics:
-    """The quantities of :class:`KinematicTree` (same names, conventions and errors) computed by
-    pinocchio, plus the mass matrix and bias forces of Eq. (1.2.25). Use it where speed matters.
-
-    pinocchio's free-flyer velocity is the left base twist ᴮν (Eq. 1.2.15); the ``"mixed"`` results
-    are converted with T = blockdiag(ᴵR_Bᵀ, ᴵR_Bᵀ, I_n), ᴮν = T ν, so e.g. J_mixed = J_LWA T.
-    Holds its own ``pinocchio.Data``: not thread-safe.
-    """
-
-    def __init__(self, model, joint_names: Sequence[str] | None = None):
-        import pinocchio as pin
-
-        tree = KinematicTree.from_model(model, joint_names)  # same checks, names and frame list
-        self._pin = pin
-        self.model = model
-        self.data = model.createData()
-        self.joint_names = tree.joint_names
-        self.frame_names = tree.frame_names
-        self.n_joints = tree.n_joints
-        self.mass = tree.mass
-        self.gravity = tree.gravity
-        self._frame_index = {n: i for i, n in enumerate(self.frame_names)}
-        self._frame_ids = np.array([model.getFrameId(n) for n in self.frame_names])
-        self._frame_joints = tree.frame_links + 1  # pinocchio joint ids
-        self._frame_placements = tree.frame_placements
-
-    @classmethod
-    def from_robot(cls, robot) -> PinocchioKinematics:
-        """Fast path for a robot object exposing ``robot.model`` and ``robot.joint_names``."""
-        return cls(robot.model, robot.joint_names)
-
-    @classmethod
-    def from_model(cls, model, joint_names: Sequence[str] | None = None) -> PinocchioKinematics:
-        return cls(model, joint_names)
-
-    def _q(self, H_base, s) -> tuple[np.ndarray, np.ndarray]:
-        H_base, s = _check_configuration(H_base, s, self.n_joints)
-        return H_base, pinocchio_configuration(H_base, s)
-
-    def _fid(self, frame: str) -> int:
-        return int(self._frame_ids[_lookup(frame, self._frame_index, "frame")])
-
-    def forward_kinematics(self, H_base, s, frame: str) -> np.ndarray:
-        """ᴵH_F (Eq. 1.2.18) via ``pin.forwardKinematics`` + ``pin.updateFramePlacement``."""
-        fid = self._fid(frame)
-        _, q = self._q(H_base, s)
-        self._pin.forwardKinematics(self.model, self.data, q)
-        return self._pin.updateFramePlacement(self.model, self.data, fid).homogeneous
-
-    def forward_kinematics_all(self, H_base, s) -> np.ndarray:
-        """(n_frames, 4, 4) poses in ``frame_names`` order: joint poses from ``pin.forwardKinematics``,
-        then one batched product with the constant frame placements (converting pinocchio's 428
-        ``oMf`` entries to numpy one by one would cost ten times more)."""
-        _, q = self._q(H_base, s)
-        self._pin.forwardKinematics(self.model, self.data, q)
-        joints = np.array([M.homogeneous for M in self.data.oMi])
-        return joints[self._frame_joints] @ self._frame_placements
-
-    def jacobian(self, H_base, s, frame: str, representation: str = "mixed") -> np.ndarray:
-        """(6, 6 + n) frame Jacobian, same meaning as :meth:`KinematicTree.jacobian`."""
-        representation = _check_system_representation(representation)
-        fid = self._fid(frame)
-        H_base, q = self._q(H_base, s)
-        ref = self._pin.LOCAL if representation == "left" else self._pin.LOCAL_WORLD_ALIGNED
-        J = self._pin.computeFrameJacobian(self.model, self.data, q, fid, ref)
-        return _base_to_representation(J, H_base, representation)
-
-    def com(self, H_base, s) -> np.ndarray:
-        """x_CoM (Eq. 1.2.33) via ``pin.centerOfMass``."""
-        _, q = self._q(H_base, s)
-        return np.array(self._pin.centerOfMass(self.model, self.data, q))
-
-    def centroidal_momentum_matrix(self, H_base, s, representation: str = "mixed") -> np.ndarray:
-        """(6, 6 + n) J_CMM (Eq. 1.2.34) via ``pin.computeCentroidalMap``."""
-        representation = _check_system_representation(representation)
-        H_base, q = self._q(H_base, s)
-        A = self._pin.computeCentroidalMap(self.model, self.data, q)
-        return _base_to_representation(np.array(A), H_base, representation)
-
-    def centroidal_dynamics(self, H_base, s, contact_frames: Sequence[str], wrenches,
-                            representation: str = "mixed") -> np.ndarray:
-        """ᴳ̄ḣ (Eq. 1.2.36), same conventions as :meth:`KinematicTree.centroidal_dynamics`."""
-        representation = _check_system_representation(representation)
-        contact_frames, wrenches = _check_wrenches(contact_frames, wrenches)
-        fids = [self._fid(c) for c in contact_frames]
-        _, q = self._q(H_base, s)
-        x_com = np.array(self._pin.centerOfMass(self.model, self.data, q))  # also runs forward kinematics
-        H_contacts = [self._pin.updateFramePlacement(self.model, self.data, f).homogeneous for f in fids]
-        return _centroidal_rate(H_contacts, x_com, wrenches, self.mass, self.gravity, representation)
-
-    def mass_matrix(self, H_base, s, representation: str = "mixed") -> np.ndarray:
-        """(6 + n, 6 + n) mass matrix M(q) of Eq. (1.2.25) for the system velocity of ``representation``.
-
-        "left" is pinocchio's ``pin.crba``; "mixed" is Tᵀ M_left T (kinetic energy ½ νᵀ M ν is the same).
-        In both, M[:3, :3] = m I₃; in mixed M[:3, 3:6] = −m (x_CoM − ᴵp_B)^∧ (world axes).
-        """
-        representation = _check_system_representation(representation)
-        H_base, q = self._q(H_base, s)
-        M = np.array(self._pin.crba(self.model, self.data, q))
-        if representation == "left":
-            return M
-        T = self._velocity_map(H_base)
-        return T.T @ M @ T
-
-    def bias_forces(self, H_base, s, nu, representation: str = "mixed") -> np.ndarray:
-        """(6 + n,) bias term C(q, ν)ν + G(q) of Eq. (1.2.25) for ν in ``representation``.
-
-        "left": ``pin.nonLinearEffects``. "mixed": with ᴮν = T ν and T = blockdiag(Rᵀ, Rᵀ, I),
-        M ν̇ + h = Tᵀ(M_l (T ν̇ + Ṫ ν) + h_l), so h = Tᵀ ``pin.rnea``(q, ᴮν, Ṫ ν) where
-        Ṫ ν = [−Rᵀ(ᴵω_B × ᴵṗ_B); 0; 0].
-        """
-        representation = _check_system_representation(representation)
-        H_base, q = self._q(H_base, s)
-        nu = checks.as_array(nu, (6 + self.n_joints,), "nu")
-        if representation == "left":
-            return np.array(self._pin.nonLinearEffects(self.model, self.data, q, nu))
-        T = self._velocity_map(H_base)
-        T_dot_nu = np.zeros(6 + self.n_joints)
-        T_dot_nu[:3] = -H_base[:3, :3].T @ np.cross(nu[3:6], nu[:3])
-        return T.T @ np.array(self._pin.rnea(self.model, self.data, q, T @ nu, T_dot_nu))
-
-    def _velocity_map(self, H_base: np.ndarray) -> np.ndarray:
-        """T with ᴮν = T ν (left from mixed system velocity)."""
-        T = np.eye(6 + self.n_joints)
-        T[:6, :6] = rigid.velocity_representation_transform(H_base, from_="mixed", to="left")
-        return T

@@ -186,7 +186,7 @@ class ICub:
 
     def q_pin(self, H_base, s) -> np.ndarray:
         """pinocchio configuration ``[p, quaternion (x, y, z, w), s]`` (39,) from ᴵH_B and s."""
-        from adherent_lite.multibody import pinocchio_configuration
+        from adherent_lite.kinematics import pinocchio_configuration
 
         return pinocchio_configuration(H_base, self.check_joints(s))
 

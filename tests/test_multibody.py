@@ -9,7 +9,8 @@ import pytest
 from scipy.linalg import expm
 
 from adherent_lite import rigid
-from adherent_lite.multibody import KinematicTree, PinocchioKinematics, integrate_configuration, numerical_jacobian
+from adherent_lite.kinematics import PinocchioKinematics
+from adherent_lite.multibody import KinematicTree, integrate_configuration, numerical_jacobian
 from adherent_lite.robots import icub
 
 FRAMES = ["l_sole", "r_sole", "l_hand", "r_hand", "head", "chest", "root_link"]

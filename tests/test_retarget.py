@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from adherent_lite.mocap import CMU_CLIP, read_bvh, shared_mocap_dir, write_bvh
 from adherent_lite.mocap.synth import generate_clip
-from adherent_lite.multibody import PinocchioKinematics
+from adherent_lite.kinematics import PinocchioKinematics
 from adherent_lite.retarget import (CORRESPONDENCES, TARGET_LINKS, Calibration, OrientationIK,
                                     RetargetedTrajectory, joint_limit_violations, link_targets, retarget,
                                     retarget_main, support_sliding, swaying)
@@ -115,7 +115,7 @@ def test_ground_truth_joint_angles_are_recovered(robot, tmp_path):
 
 
 def sole_vertices_independent(robot, traj):
-    """World positions (N, 8, 3) of the sole corners via multibody.PinocchioKinematics (validated path)."""
+    """World positions (N, 8, 3) of the sole corners via kinematics.PinocchioKinematics (validated path)."""
     kin = PinocchioKinematics.from_robot(robot)
     out = []
     for H, s in zip(traj.base_poses, traj.joint_positions):

@@ -58,7 +58,7 @@ class SoleKinematics:
 
     One ``pin.forwardKinematics`` and two frame placements per configuration, with no input
     validation: retargeting calls it once per frame, where the validated
-    :meth:`adherent_lite.multibody.PinocchioKinematics.forward_kinematics` (which the tests use as
+    :meth:`adherent_lite.kinematics.PinocchioKinematics.forward_kinematics` (which the tests use as
     the oracle) would cost ~20× more.
     """
 

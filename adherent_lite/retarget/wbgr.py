@@ -25,7 +25,7 @@ Like the original ADHERENT pipeline, the foot targets keep only their yaw (robot
 the ground) and the head target takes roll and pitch from the T8 target (``flat_feet``,
 ``straight_head``).
 
-Why pinocchio directly rather than :class:`adherent_lite.multibody.PinocchioKinematics`: one IK
+Why pinocchio directly rather than :class:`adherent_lite.kinematics.PinocchioKinematics`: one IK
 step needs the orientations and Jacobians of 12 links; ``pin.computeJointJacobians`` gives all of
 them in one pass, whereas 12 calls of ``PinocchioKinematics.jacobian`` would redo the kinematics 12
 times (the IK would run ~10× slower than the 600 frames/s target).
