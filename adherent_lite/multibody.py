@@ -411,7 +411,7 @@ class KinematicTree:
         the frame's constant placement applied as ᶠX_L ᴸJ. ``"mixed"``: ^{F[I]}J^{B[I]}_{I,F} =
         ^{F[I]}X_F ᶠJ blockdiag(ᴮX_{B[I]}, I_n), mapping ν (Eq. 1.2.16) to [ᴵȯ_F; ᴵω_{I,F}] (Eq. 1.2.24).
         Peer: ``pin.computeFrameJacobian`` with ``LOCAL`` / ``LOCAL_WORLD_ALIGNED`` (whose base
-        columns act on the left base twist; see :class:`PinocchioKinematics`).
+        columns act on the left base twist; see :class:`adherent_lite.kinematics.Kinematics`).
         """
         representation = check_system_representation(representation)
         f = self._frame(frame)

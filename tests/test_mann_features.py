@@ -164,7 +164,7 @@ def test_facing_direction_uses_base_minus_x_and_chest_plus_z():
 
 
 def test_chest_rotation_matches_pinocchio_frame(robot, clips):
-    from adherent_lite.multibody import PinocchioKinematics
+    from adherent_lite.kinematics import PinocchioKinematics
 
     traj = clips[0]
     kin = PinocchioKinematics.from_robot(robot)
