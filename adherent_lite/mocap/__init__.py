@@ -13,6 +13,7 @@ from pathlib import Path
 
 from adherent_lite.mocap.adherent_log import adherent_dataset_files, read_adherent_log, write_adherent_log
 from adherent_lite.mocap.bvh import BVHError, read_bvh, write_bvh
+from adherent_lite.mocap.clips import read_mocap_clip
 from adherent_lite.mocap.mirror import mirror_motion
 from adherent_lite.mocap.motion import HumanMotion
 from adherent_lite.mocap.skeleton import (SEGMENT_MAPS, WBGR_SEGMENTS, SyntheticSkeleton, detect_segment_map,
@@ -26,7 +27,8 @@ def shared_mocap_dir() -> Path | None:
     """The folder of real mocap clips, or None when there is none.
 
     ``$ADHERENT_LITE_MOCAP`` when set, else ``../shared/data/mocap`` next to the repository (where the
-    project keeps the CMU clip ``cmu_131_01_start_walk_stop.bvh``; real mocap is never committed).
+    project keeps the CMU clips it started from; the ones the book needs are copied, gzipped, in
+    ``data/mocap/cmu/``).
     """
     override = os.environ.get(MOCAP_DIR_ENV_VAR)
     path = Path(override) if override else Path(__file__).resolve().parents[2].parent / "shared" / "data" / "mocap"
@@ -43,4 +45,4 @@ def synth_mocap_main(argv=None) -> int:
 __all__ = ["read_bvh", "write_bvh", "BVHError", "read_adherent_log", "write_adherent_log",
            "adherent_dataset_files", "mirror_motion", "HumanMotion", "WBGR_SEGMENTS", "SEGMENT_MAPS",
            "SyntheticSkeleton", "detect_segment_map", "reference_orientations", "shared_mocap_dir",
-           "synth_mocap_main", "CMU_CLIP"]
+           "synth_mocap_main", "CMU_CLIP", "read_mocap_clip"]

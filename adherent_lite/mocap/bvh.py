@@ -52,6 +52,7 @@ forward kinematics of the same skeleton in tests/test_mocap_bvh.py.
 
 from __future__ import annotations
 
+import gzip
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -104,7 +105,7 @@ class BVHSkeleton:
 
 def read_bvh(path: str | os.PathLike, scale: float | str = "auto", up: str = "y",
              segment_map: dict[str, str] | None = None) -> HumanMotion:
-    """Read a BVH file into a :class:`HumanMotion` (Z-up world, metres, all segments' world poses).
+    """Read a BVH file (or a gzipped one, ``.bvh.gz``) into a :class:`HumanMotion` (Z-up world, metres).
 
     ``scale`` multiplies file units into metres; ``"auto"`` picks m, cm, mm or inches from the
     height of the rest pose (a 0.8–2.5 m figure) and raises ValueError when none fits. ``up`` is the
@@ -117,7 +118,9 @@ def read_bvh(path: str | os.PathLike, scale: float | str = "auto", up: str = "y"
         raise FileNotFoundError(f"BVH file {path} not found")
     if up not in AXIS_MAPS:
         raise ValueError(f"up must be 'y' or 'z'; got {up!r}")
-    skeleton, frame_time, values = parse_bvh(path.read_text(errors="replace"), path)
+    raw = path.read_bytes()
+    text = (gzip.decompress(raw) if path.suffix.lower() == ".gz" else raw).decode(errors="replace")
+    skeleton, frame_time, values = parse_bvh(text, path)
     scale = _resolve_scale(skeleton, scale, up, path)
     positions, orientations = forward_kinematics(skeleton, values)
     P = AXIS_MAPS[up]

@@ -34,14 +34,17 @@ _PATTERNS = (
     (re.compile(r"left"), "right"), (re.compile(r"right"), "left"),
     (re.compile(r"^(.*:)?L(?=[A-Z_])"), r"\1R"), (re.compile(r"^(.*:)?R(?=[A-Z_])"), r"\1L"),
     (re.compile(r"^(.*:)?l(?=[a-z])"), r"\1r"), (re.compile(r"^(.*:)?r(?=[a-z])"), r"\1l"),
+    (re.compile(r"^(.*:)?l(?=[A-Z])"), r"\1r"), (re.compile(r"^(.*:)?r(?=[A-Z])"), r"\1l"),  # Daz lThigh
+    (re.compile(r"_L_"), "_R_"), (re.compile(r"_R_"), "_L_"),  # iClone CC_Base_L_Thigh
 )
 
 
 def mirror_partners(names) -> np.ndarray:
     """Index of the left/right partner of each segment (itself when it has none).
 
-    Recognises ``Left``/``Right`` anywhere in the name and the CMU prefixes ``L``/``R`` (``LHipJoint``,
-    ``LThumb``) and ``l``/``r`` (``lhand``). A partner must exist in ``names``.
+    Recognises ``Left``/``Right`` anywhere in the name, the CMU prefixes ``L``/``R`` (``LHipJoint``,
+    ``LThumb``) and ``l``/``r`` (``lhand``, Daz ``lThigh``), and iClone's ``_L_``/``_R_``
+    (``CC_Base_L_Thigh``). A partner must exist in ``names``.
     """
     names = list(names)
     index = {n: i for i, n in enumerate(names)}

@@ -20,6 +20,8 @@ from typing import Iterable
 
 import numpy as np
 
+from adherent_lite.mocap.skeleton_maps import CONVENTION_MAPS
+
 WBGR_SEGMENTS = (
     "Pelvis", "T8", "Head",
     "LeftUpperLeg", "LeftLowerLeg", "LeftFoot",
@@ -60,6 +62,8 @@ SEGMENT_MAPS: dict[str, dict[str, str]] = {
         "LeftUpperArm": "LeftArm", "LeftForeArm": "LeftForeArm",
         "RightUpperArm": "RightArm", "RightForeArm": "RightForeArm",
     },
+    # Daz/Poser (hip, lThigh...) and iClone (CC_Base_*) conversions: see skeleton_maps.
+    **CONVENTION_MAPS,
 }
 
 

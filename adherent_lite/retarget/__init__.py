@@ -77,11 +77,11 @@ def retarget(motion, robot, *, base: str = "feasible", calibration: Calibration 
 
 
 def read_motion(path):
-    """A BVH file (by extension) or an ADHERENT/Xsens YARP log (anything else)."""
+    """A BVH file (by extension, ``.bvh`` or ``.bvh.gz``) or an ADHERENT/Xsens YARP log (anything else)."""
     from adherent_lite.mocap import read_adherent_log, read_bvh
 
     path = Path(path)
-    return read_bvh(path) if path.suffix.lower() == ".bvh" else read_adherent_log(path)
+    return read_bvh(path) if path.name.lower().endswith((".bvh", ".bvh.gz")) else read_adherent_log(path)
 
 
 def retarget_main(argv=None) -> int:
