@@ -52,7 +52,7 @@ def test_model_mass_and_joints_match_pinocchio(standing):
     This is what ``URDF_MERGE_FIXED_LINKS`` gets wrong (bullet3 PR #4683) and the lumped URDF fixes.
     """
     env, _, _ = standing
-    robot, p, cid, body = env.robot, env._p, env._client, env._body
+    robot, p, cid, body = env.robot, env.sim.p, env.sim.client, env.sim.body
     n = p.getNumJoints(body, physicsClientId=cid)
     assert n == 32
     total = 0.0
@@ -124,7 +124,7 @@ def test_observation_matches_independent_quantities(standing):
     """Observation blocks vs PyBullet link states (CoM from link CoMs and nominal masses) and pinocchio."""
     env, _, _ = standing
     obs, _, _, _, _ = env.step(ZERO)
-    robot, p, cid, body = env.robot, env._p, env._client, env._body
+    robot, p, cid, body = env.robot, env.sim.p, env.sim.client, env.sim.body
     H, s, nu, _ = env.state()
     ctrl = robot.joint_indices("controlled")
     lo, hi = robot.lower_limits[ctrl], robot.upper_limits[ctrl]
@@ -169,10 +169,9 @@ def test_observations_stay_in_the_box_under_random_actions():
 
 def test_default_gains_satisfy_the_explicit_pd_stability_bound():
     """dt * lambda_max(M^-1 D) < 2 (D = Kd + URDF damping) on random configurations (pinocchio oracle)."""
-    env = PushRecoveryEnv(pushes=False)
+    env = PushRecoveryEnv(pushes=False, joint_control="explicit_pd")
     robot = env.robot
-    damping = env._kd + np.array([env._p.getJointInfo(env._body, j, physicsClientId=env._client)[6]
-                                  for j in env._pb_joint])
+    damping = env.sim.controller.kd + env.sim.bodies.urdf_damping
     env.close()
     data = robot.new_data()
     rng = np.random.default_rng(0)
@@ -197,7 +196,8 @@ def test_forced_fall_terminates_with_minus_ten():
     with pytest.raises(RuntimeError, match="call reset"):
         env.step(ZERO)
     env.close()
-    limp = PushRecoveryEnv(randomize=False, pushes=False, gains={k: (0.0, 0.0) for k in ("legs", "torso", "arms", "locked")})
+    limp = PushRecoveryEnv(randomize=False, pushes=False, joint_control="explicit_pd",
+                           gains={k: (0.0, 0.0) for k in ("legs", "torso", "arms", "locked")})
     limp.reset(seed=0)
     for _ in range(50):
         *_, terminated, truncated, info = limp.step(ZERO)

@@ -6,7 +6,10 @@ pinocchio are imported only when an environment is built)::
     import gymnasium, adherent_lite.envs
     env = gymnasium.make("adherent_lite/PushRecovery-v0")   # observation (62,), action (23,)
 
-* :mod:`adherent_lite.envs.push_recovery` — :class:`PushRecoveryEnv` (§4.1, Fig. 4.1) and pushes.
+* :mod:`adherent_lite.envs.push_recovery` — :class:`PushRecoveryEnv` (§4.1, Fig. 4.1), a thin layer on
+  :class:`adherent_lite.sim.ICubSim` (observation, reward, episode logic).
+* :mod:`adherent_lite.envs.config` — :class:`PushRecoveryConfig`, the postural s_bar_0, rates.
+* :mod:`adherent_lite.envs.pushes` — :class:`Push` and random push schedules (§4.1.3).
 * :mod:`adherent_lite.envs.observation` — the 62-D observation of Table 4.1.
 * :mod:`adherent_lite.envs.rewards` — RBF kernels (Eqs. 4.1.5-4.1.8) and the 12 terms of Table 4.2.
 * :mod:`adherent_lite.envs.evaluation` — the protocols of §4.3.3 (Figs. 4.4-4.6).
@@ -30,9 +33,9 @@ if ENV_ID not in gymnasium.registry:
                        disable_env_checker=False)
 
 _EXPORTS = {
-    "PushRecoveryEnv": "push_recovery", "PushRecoveryConfig": "push_recovery", "Push": "push_recovery",
-    "sample_push_schedule": "push_recovery", "uniform_sphere": "push_recovery",
-    "postural_configuration": "push_recovery",
+    "PushRecoveryEnv": "push_recovery", "PushRecoveryConfig": "config", "Push": "pushes",
+    "sample_push_schedule": "pushes", "uniform_sphere": "pushes", "PUSH_LINKS": "pushes",
+    "postural_configuration": "config",
     "rbf_kernel": "rewards", "rbf_bandwidth": "rewards", "push_recovery_reward": "rewards",
     "TABLE_4_2": "rewards",
     "evaluate_planar_pushes": "evaluation", "evaluate_random_pushes": "evaluation",
@@ -43,7 +46,7 @@ _EXPORTS = {
     "load_pretrained_push_policy": "policies", "ZeroPolicy": "policies", "PushPolicy": "policies",
     "PostureReturnPolicy": "policies", "GaussianActionNoise": "policies",
     "save_push_policy": "policies", "export_ppo": "policies", "load_push_policy": "policies",
-    "record_episode": "recording", "EpisodeRecording": "recording",
+    "as_policy": "evaluation", "record_episode": "recording", "EpisodeRecording": "recording",
     "train_push_recovery": "training", "export_checkpoint": "training", "Curriculum": "curriculum",
 }
 

@@ -36,7 +36,8 @@ from adherent_lite.checks import as_count
 from adherent_lite.envs.push_recovery import PUSH_LINKS, Push, PushRecoveryEnv, sample_push_schedule
 
 
-def _as_policy(policy):
+def as_policy(policy):
+    """``policy`` as a callable ``obs -> action`` (deterministic ``predict`` when it has one)."""
     if hasattr(policy, "predict") and callable(policy.predict):
         return lambda obs: policy.predict(obs, deterministic=True)
     if callable(policy):
@@ -80,7 +81,7 @@ def run_episode(env: PushRecoveryEnv, policy, seed=None, options=None, until: fl
     ``callback(env, obs, info)`` runs after every agent step. Returns ``{"fell": bool, "fall_time":
     float or None, "time": float, "return": float, "steps": int}``.
     """
-    act = _as_policy(policy)
+    act = as_policy(policy)
     obs, info = env.reset(seed=seed, options=options)
     total, steps, fell = 0.0, 0, False
     while True:
@@ -290,26 +291,18 @@ def throw_sphere(env: PushRecoveryEnv, direction, mass: float = 4.0, speed: floa
 
     A horizontal ray towards the link origin finds the robot's surface; the sphere starts ``gap``
     before it, so gravity bends its path by under a millimetre before the impact. Returns the
-    PyBullet body id (remove it with ``env._p.removeBody``).
+    PyBullet body id (remove it with ``env.sim.remove_body``).
     """
-    p, cid = env._p, env._client
-    link = env._links.get(PUSH_LINKS.get(target_link, target_link))
-    if link is None:
-        raise ValueError(f"target_link {target_link!r} is not a link of the robot; one of {sorted(env._links)}")
+    sim = env.sim
     d = np.array([direction[0], direction[1], 0.0], dtype=float)
     if not np.all(np.isfinite(d)) or np.linalg.norm(d) < 1e-9:
         raise ValueError(f"direction must be a finite, non-zero horizontal vector; got {direction!r}")
     d /= np.linalg.norm(d)
-    target = np.asarray(env._link_origin(link))
-    start = target - 2.0 * d
-    hit = p.rayTest(start.tolist(), target.tolist(), physicsClientId=cid)[0]
-    surface = np.asarray(hit[3]) if hit[0] == env._body else target - 0.15 * d
-    center = surface - (radius + gap) * d
-    shape = p.createCollisionShape(p.GEOM_SPHERE, radius=radius, physicsClientId=cid)
-    visual = p.createVisualShape(p.GEOM_SPHERE, radius=radius, rgbaColor=[0.8, 0.2, 0.2, 1], physicsClientId=cid)
-    body = p.createMultiBody(mass, shape, visual, center.tolist(), physicsClientId=cid)
-    p.resetBaseVelocity(body, (speed * d).tolist(), [0, 0, 0], physicsClientId=cid)
-    return body
+    target = sim.link_position(PUSH_LINKS.get(target_link, target_link))
+    surface = sim.ray_to_robot(target - 2.0 * d, target)
+    if surface is None:
+        surface = target - 0.15 * d
+    return sim.add_sphere(mass, radius, surface - (radius + gap) * d, speed * d)
 
 
 def evaluate_thrown_sphere(policy, directions: int = 8, mass: float = 4.0, speed: float = 1.5, radius: float = 0.1,
@@ -347,17 +340,16 @@ def evaluate_thrown_sphere(policy, directions: int = 8, mass: float = 4.0, speed
                         elif state["ball"] is not None and state["ball"] >= 0:
                             # Hit: touching the robot now, or slowed down along the throw (an impact; a miss
                             # keeps >= 5/7 of its speed even once it lands and rolls).
-                            v = env._p.getBaseVelocity(state["ball"], physicsClientId=env._client)[0]
-                            if (env._p.getContactPoints(state["ball"], env._body, physicsClientId=env._client)
-                                    or v[0] * np.cos(th) + v[1] * np.sin(th) < 0.5 * speed):
+                            v = env.sim.body_velocity(state["ball"])
+                            if env.sim.touches_robot(state["ball"]) or v[0] * np.cos(th) + v[1] * np.sin(th) < 0.5 * speed:
                                 state["hit"] = True
                             if t >= state["t0"] + lifetime:
-                                env._p.removeBody(state["ball"], physicsClientId=env._client)
+                                env.sim.remove_body(state["ball"])
                                 state["ball"] = -1
 
                     out = run_episode(env, policy, seed=s, callback=callback)
                     if state["ball"] is not None and state["ball"] >= 0:
-                        env._p.removeBody(state["ball"], physicsClientId=env._client)
+                        env.sim.remove_body(state["ball"])
                     success[j, k] = not out["fell"]
                     hit[j, k] = state["hit"]
                     if out["fell"]:

@@ -100,10 +100,10 @@ def normalize_observation(joint_positions, joint_velocities, base_height, roll_p
             as_array(lower_limits, (n,), "lower_limits"), as_array(upper_limits, (n,), "upper_limits"))
     if np.any(args[-1] <= args[-2]):
         raise ValueError("upper_limits must be strictly greater than lower_limits")
-    return _normalize(*args)
+    return normalize_unchecked(*args)
 
 
-def _normalize(s, sd, base_height, roll_pitch, contacts, cop_forces, feet, com_velocity, lo, hi) -> np.ndarray:
+def normalize_unchecked(s, sd, base_height, roll_pitch, contacts, cop_forces, feet, com_velocity, lo, hi) -> np.ndarray:
     """:func:`normalize_observation` without input checks (the environment's hot path)."""
     obs = np.empty(OBSERVATION_SIZE)
     sl = OBSERVATION_SLICES

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from adherent_lite.checks import as_count
-from adherent_lite.envs.evaluation import _as_policy
+from adherent_lite.envs.evaluation import as_policy
 from adherent_lite.envs.push_recovery import Push, PushRecoveryEnv
 
 
@@ -89,7 +89,7 @@ def record_episode(env: PushRecoveryEnv, policy, seconds: float = 10.0, seed: in
 
     ``render=True`` also keeps an RGB frame per agent step (needs ``render_mode="rgb_array"``).
     """
-    act = _as_policy(policy)
+    act = as_policy(policy)
     if not (np.isfinite(seconds) and seconds > 0):
         raise ValueError(f"seconds must be > 0; got {seconds}")
     base_env = env.unwrapped
