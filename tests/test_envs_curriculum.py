@@ -68,17 +68,17 @@ def _row(seconds):
 
 
 def test_promotion_needs_long_episodes_and_patience():
-    ppo = SimpleNamespace(envs=_Envs())
+    ppo = SimpleNamespace(rollouts=SimpleNamespace(envs=_Envs()))
     c = Curriculum(start=0.5, step=0.25, promote_length=4.0, patience=2)
     assert c(ppo, _row(10.0)) == {LEVEL_KEY: 0.5}  # long enough, but only one iteration at the level
     assert c(ppo, _row(10.0)) == {LEVEL_KEY: 0.75}
-    assert ppo.envs.calls == [("configure", c.settings(0.75))]
+    assert ppo.rollouts.envs.calls == [("configure", c.settings(0.75))]
     assert c(ppo, _row(3.9)) == {LEVEL_KEY: 0.75}  # too short
     assert c(ppo, {"ep_length_mean": float("nan")}) == {LEVEL_KEY: 0.75}  # no finished episode yet
     assert c(ppo, _row(5.0)) == {LEVEL_KEY: 1.0}
     for _ in range(5):
         assert c(ppo, _row(150.0)) == {LEVEL_KEY: 1.0}  # never above 1
-    assert len(ppo.envs.calls) == 2
+    assert len(ppo.rollouts.envs.calls) == 2
 
 
 def test_restore_takes_the_level_from_the_log():
@@ -114,12 +114,12 @@ def test_training_with_curriculum_logs_the_level_and_resumes(tmp_path):
     ppo = train_push_recovery(tmp_path, total_timesteps=20, curriculum=curriculum, **kw)
     levels = [float(r[LEVEL_KEY]) for r in csv.DictReader((tmp_path / "progress.csv").open())]
     assert levels == [0.5, 1.0]
-    assert ppo.envs.get_attr("config")[0].push_magnitude == 200.0
+    assert ppo.rollouts.envs.get_attr("config")[0].push_magnitude == 200.0
     ppo.close()
     resumed = Curriculum(start=0.0, step=0.5, promote_length=0.1, patience=1)
     ppo = train_push_recovery(tmp_path, total_timesteps=30, resume=True, curriculum=resumed, **kw)
     assert resumed.level == 1.0
-    assert ppo.envs.get_attr("config")[0].joint_position_std == pytest.approx(np.deg2rad(10.0))
+    assert ppo.rollouts.envs.get_attr("config")[0].joint_position_std == pytest.approx(np.deg2rad(10.0))
     ppo.close()
     with pytest.raises(TypeError, match="curriculum"):
         train_push_recovery(tmp_path / "bad", total_timesteps=10, curriculum="yes", **kw)

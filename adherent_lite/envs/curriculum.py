@@ -89,7 +89,7 @@ class Curriculum:
 
     def apply(self, ppo) -> None:
         """Set the current level on every environment of ``ppo`` (from their next reset on)."""
-        ppo.envs.call("configure", **self.settings(self.level))
+        ppo.rollouts.envs.call("configure", **self.settings(self.level))
 
     def __call__(self, ppo, row: dict) -> dict:
         """PPO callback: promote the level when the episodes are long enough; returns the level to log."""

@@ -205,7 +205,7 @@ def save_push_policy(path, actor, action_low, action_high, action_mode: str = "c
 
 def export_ppo(ppo, path, metadata: dict | None = None) -> Path:
     """Write the actor and observation statistics of an ``adherent_lite.rl.PPO`` with :func:`save_push_policy`."""
-    return save_push_policy(path, ppo.policy, ppo.action_low, ppo.action_high, ppo.config["action_mode"],
+    return save_push_policy(path, ppo.policy, ppo.rollouts.action_low, ppo.rollouts.action_high, ppo.config["action_mode"],
                             ppo.obs_rms, metadata)
 
 
