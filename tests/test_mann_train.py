@@ -92,3 +92,20 @@ def test_bad_input(tmp_path):
         train_mann(X, Y, epochs=2, out_dir=tmp_path, resume=True, n_experts=3, hidden=(16, 16), gating_hidden=(4, 4))
     with pytest.raises(ValueError, match="epochs must be >= 1"):
         train_mann(X, Y, epochs=0, **ARCH)
+
+
+def test_cli_trains_resumes_and_exports(tmp_path, capsys):
+    from adherent_lite.cli import main
+    from adherent_lite.mann.model import load_mann
+
+    X, Y = np.zeros((40, 137)), np.zeros((40, 101))
+    X[:, 0] = np.linspace(-1, 1, 40)
+    np.savez(tmp_path / "d.npz", X_train=X, Y_train=Y, X_test=X[:8], Y_test=Y[:8])
+    args = ["train-mann", "--data", str(tmp_path / "d.npz"), "--out", str(tmp_path / "run"), "--quiet",
+            "--experts", "2", "--stride", "2"]
+    assert main(args + ["--epochs", "1"]) == 0
+    assert main(args + ["--epochs", "2", "--resume"]) == 0
+    assert "trained 2 epochs" in capsys.readouterr().out
+    model = load_mann(tmp_path / "run" / "mann.pt")
+    assert model.n_experts == 2 and model.metadata["epochs"] == 2 and model.metadata["n_train"] == 20
+    assert "train-mann" in model.metadata["command"]

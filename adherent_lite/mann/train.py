@@ -198,3 +198,43 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
                       "batch_size": batch_size, "lr": lr, "weight_decay": weight_decay, "T_0": T_0,
                       "T_mult": T_mult, "n_train": int(X_train.shape[0]), **dict(metadata or {})}
     return model.eval()
+
+
+def train_mann_main(argv=None) -> int:
+    """``adherent-lite train-mann``: train the MANN on a features file, checkpointing in --out."""
+    import argparse
+    import json
+    import sys
+
+    parser = argparse.ArgumentParser(prog="adherent-lite train-mann", description=train_mann_main.__doc__)
+    parser.add_argument("--data", required=True, help=".npz with X_train, Y_train (and optionally X_test, Y_test): "
+                        "unnormalized Eq. 5.4.1/5.4.2 features")
+    parser.add_argument("--out", required=True, help="run folder: checkpoint.pt, mann.pt, history.json")
+    parser.add_argument("--epochs", type=int, default=None, help="default: budget(default=3, full=150)")
+    parser.add_argument("--experts", type=int, default=4, help="K (thesis 4)")
+    parser.add_argument("--batch-size", type=int, default=BATCH_SIZE)
+    parser.add_argument("--lr", type=float, default=LR)
+    parser.add_argument("--stride", type=int, default=1, help="train on every STRIDE-th sample (60 Hz neighbours "
+                        "are near-duplicates)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    with np.load(args.data) as data:
+        arrays = {k: data[k] for k in ("X_train", "Y_train", "X_test", "Y_test") if k in data}
+    stride = as_count(args.stride, "--stride")
+    start = time.perf_counter()
+    model = train_mann(arrays["X_train"][::stride], arrays["Y_train"][::stride], arrays.get("X_test"),
+                       arrays.get("Y_test"), epochs=args.epochs, out_dir=args.out, resume=args.resume,
+                       seed=args.seed, batch_size=args.batch_size, lr=args.lr, n_experts=args.experts,
+                       progress=False if args.quiet else None,
+                       metadata={"data": str(args.data), "stride": stride,
+                                 "command": "adherent-lite train-mann " + " ".join(argv if argv is not None
+                                                                                   else sys.argv[2:])})
+    out = Path(args.out)
+    model.save(out / "mann.pt", metadata=model.metadata)
+    (out / "history.json").write_text(json.dumps(asdict(model.history), indent=1))
+    print(f"trained {model.history.epochs} epochs in {time.perf_counter() - start:.0f} s this session "
+          f"({model.history.wall_time:.0f} s in all); final train {model.history.train_loss[-1]:.4f}, "
+          f"test {model.history.val_loss[-1]:.4f} (z-scored MSE); wrote {out / 'mann.pt'}")
+    return 0

@@ -1,0 +1,144 @@
+"""Measuring a trained MANN (thesis §5.5): one-step joint RMSE against the persistence baseline,
+scripted joystick generations, footsteps and their displacement from the commanded direction.
+
+* :func:`joint_rmse` — RMSE of the predicted joint positions s_i ∈ y_i in degrees (thesis: 3.09° on
+  ~10 000 unseen samples), next to the **persistence baseline** ŝ_i = s_{i−1} (the input's own joint
+  positions). At 60 Hz consecutive postures differ little, so the baseline is already small; what
+  the network adds is the part of the motion it anticipates.
+* :func:`generate` — a :class:`~adherent_lite.mann.generator.TrajectoryGenerator` driven by a
+  piecewise-constant joystick script.
+* :func:`footsteps` — a new footstep each time the support foot (§5.3.1) changes: the new support
+  sole's ground position and yaw at that frame.
+* :func:`footstep_displacement` — our reading of the "mean footstep displacement from the desired
+  motion direction" of Figs. 5.6–5.9: for each foot, the line through its first footstep along the
+  commanded (world) direction; the mean distance of that foot's later footsteps from it. (A line per
+  foot, so the stance width does not count.)
+
+>>> steps = Footsteps(times=np.arange(4.0), feet=np.array(["left", "right", "left", "right"]),
+...                   positions=np.array([[0, .05], [.2, -.05], [.4, .06], [.6, -.07]]), yaws=np.zeros(4))
+>>> round(footstep_displacement(steps, (1.0, 0.0)), 3)
+0.015
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from adherent_lite.checks import as_array, as_positive
+
+DIRECTIONS = {"forward": (1.0, 0.0), "backward": (-1.0, 0.0), "left": (0.0, 1.0), "right": (0.0, -1.0)}
+"""The four 10 s generations of Figs. 5.6–5.9 (motion direction; facing stays forward)."""
+
+
+@dataclass(frozen=True)
+class JointRMSE:
+    """``mann_deg`` / ``persistence_deg``: RMSE over all samples and joints [deg];
+    ``per_joint_mann_deg`` / ``per_joint_persistence_deg`` (n_joints,) the same joint by joint."""
+
+    mann_deg: float
+    persistence_deg: float
+    per_joint_mann_deg: np.ndarray
+    per_joint_persistence_deg: np.ndarray
+
+
+def joint_rmse(Y_hat, Y, X) -> JointRMSE:
+    """One-step joint-position RMSE of predictions ``Y_hat`` (N, 101) against ``Y`` (N, 101), and of
+    the persistence baseline s_{i−1} read from the inputs ``X`` (N, 137) (layout of
+    :data:`~adherent_lite.mann.features.LAYOUT`)."""
+    from adherent_lite.mann.features import LAYOUT
+
+    Y = np.asarray(Y, dtype=float)
+    if Y.ndim != 2 or Y.shape[1] != LAYOUT.output_size or Y.shape[0] < 1:
+        raise ValueError(f"Y must have shape (N, {LAYOUT.output_size}); got {Y.shape}")
+    Y_hat = as_array(Y_hat, Y.shape, "Y_hat")
+    X = as_array(X, (Y.shape[0], LAYOUT.input_size), "X")
+    s = Y[:, LAYOUT.y["s"]]
+    err_mann = np.degrees(Y_hat[:, LAYOUT.y["s"]] - s)
+    err_pers = np.degrees(X[:, LAYOUT.x["s_prev"]] - s)
+    rms = lambda e, axis=None: np.sqrt(np.mean(e ** 2, axis=axis))
+    return JointRMSE(float(rms(err_mann)), float(rms(err_pers)), rms(err_mann, 0), rms(err_pers, 0))
+
+
+def generate(model, script, duration: float = 10.0, **generator_options):
+    """Run a :class:`~adherent_lite.mann.generator.TrajectoryGenerator` for ``duration`` seconds.
+
+    ``script``: [(start time [s], motion_direction, facing_direction), ...] in increasing start times,
+    the first at 0; each command holds until the next. Returns the generator (its ``trajectory()``,
+    ``states``).
+    """
+    from adherent_lite.mann.features import FPS
+    from adherent_lite.mann.generator import TrajectoryGenerator
+
+    duration = as_positive(duration, "duration")
+    script = list(script)
+    starts = np.array([float(c[0]) for c in script]) if script else np.zeros(0)
+    if not script or starts[0] != 0.0 or np.any(np.diff(starts) <= 0):
+        raise ValueError("script must be a non-empty list of (start, motion, facing) with increasing starts, "
+                         "the first at 0")
+    gen = TrajectoryGenerator(model, **generator_options)
+    for k in range(1, int(round(duration * FPS)) + 1):
+        _, motion, facing = script[int(np.searchsorted(starts, k / FPS, side="right")) - 1]
+        gen.step(motion, facing)
+    return gen
+
+
+@dataclass(frozen=True)
+class Footsteps:
+    """``times`` (n,) [s], ``feet`` (n,) "left"/"right", ``positions`` (n, 2) sole ground positions,
+    ``yaws`` (n,) sole yaw [rad]."""
+
+    times: np.ndarray
+    feet: np.ndarray
+    positions: np.ndarray
+    yaws: np.ndarray
+
+
+def footsteps(trajectory, robot=None) -> Footsteps:
+    """A footstep at the first frame and whenever ``trajectory.support_foot`` changes (module docstring)."""
+    import pinocchio as pin
+
+    from adherent_lite.robots import icub
+
+    robot = robot or icub()
+    feet = np.asarray(trajectory.support_foot)
+    frames = np.flatnonzero(np.r_[True, feet[1:] != feet[:-1]])
+    data = robot.new_data()
+    positions, yaws = [], []
+    for k in frames:
+        pin.framesForwardKinematics(robot.model, data, robot.q_pin(trajectory.base_poses[k],
+                                                                   trajectory.joint_positions[k]))
+        M = data.oMf[robot.frame_id(robot.sole_rectangle(feet[k]).frame)]
+        positions.append(M.translation[:2].copy())
+        yaws.append(float(np.arctan2(M.rotation[1, 0], M.rotation[0, 0])))
+    return Footsteps(trajectory.t[frames], feet[frames], np.array(positions).reshape(-1, 2), np.array(yaws))
+
+
+def footstep_displacement(steps: Footsteps, direction) -> float:
+    """Mean distance [m] of each foot's footsteps from the line through its first one along
+    ``direction`` (world, any non-zero planar vector); ValueError when no foot has two footsteps."""
+    d = as_array(direction, (2,), "direction")
+    if not np.any(d):
+        raise ValueError("direction must be a non-zero planar vector")
+    normal = np.array([-d[1], d[0]]) / np.hypot(*d)
+    distances = []
+    for foot in ("left", "right"):
+        p = steps.positions[steps.feet == foot]
+        distances += list(np.abs((p[1:] - p[0]) @ normal))
+    if not distances:
+        raise ValueError("footstep_displacement needs at least two footsteps of one foot")
+    return float(np.mean(distances))
+
+
+def direction_tests(model, duration: float = 10.0, robot=None) -> dict[str, dict]:
+    """The 10 s forward / backward / left / right generations of Figs. 5.6–5.9: for each, the
+    generator, its footsteps, the mean footstep displacement [m] and the distance travelled [m]."""
+    out = {}
+    for name, direction in DIRECTIONS.items():
+        gen = generate(model, [(0.0, direction, (1.0, 0.0))], duration, robot=robot)
+        steps = footsteps(gen.trajectory(), gen.robot)
+        travelled = gen.states[-1].base_pose[:2, 3] - gen.states[0].base_pose[:2, 3]
+        out[name] = {"generator": gen, "footsteps": steps, "displacement_m": footstep_displacement(steps, direction),
+                     "travelled_m": float(np.dot(travelled, direction))}
+    return out

@@ -1,0 +1,66 @@
+"""MANN evaluation (thesis §5.5): joint RMSE vs persistence, footsteps, footstep displacement."""
+
+import numpy as np
+import pytest
+
+from adherent_lite.mann.evaluation import Footsteps, footstep_displacement, footsteps, generate, joint_rmse
+from adherent_lite.mann.features import LAYOUT
+
+
+def test_joint_rmse_by_hand():
+    rng = np.random.default_rng(0)
+    Y, X = rng.normal(size=(50, 101)), rng.normal(size=(50, 137))
+    Y_hat = Y.copy()
+    Y_hat[:, LAYOUT.y["s"]] += np.radians(2.0)
+    Y_hat[:, LAYOUT.y["yaw_rate"]] += 100.0  # other outputs do not count
+    X[:, LAYOUT.x["s_prev"]] = Y[:, LAYOUT.y["s"]]
+    X[:25, LAYOUT.x["s_prev"]] += np.radians(1.0)
+    X[25:, LAYOUT.x["s_prev"]] -= np.radians(1.0)
+    r = joint_rmse(Y_hat, Y, X)
+    assert r.mann_deg == pytest.approx(2.0) and r.persistence_deg == pytest.approx(1.0)
+    assert r.per_joint_mann_deg.shape == (32,) and np.allclose(r.per_joint_persistence_deg, 1.0)
+    with pytest.raises(ValueError, match=r"Y_hat must have shape \(50, 101\)"):
+        joint_rmse(Y_hat[:10], Y, X)
+    with pytest.raises(ValueError, match=r"X must have shape \(50, 137\)"):
+        joint_rmse(Y_hat, Y, X[:, :100])
+
+
+def test_footstep_displacement_by_hand():
+    steps = Footsteps(times=np.arange(5.0), feet=np.array(["right", "left", "right", "left", "right"]),
+                      positions=np.array([[0.05, 0.0], [-0.05, 0.2], [0.08, 0.4], [-0.05, 0.6], [0.02, 0.8]]),
+                      yaws=np.zeros(5))
+    # walking left (+y): distances along x from each foot's first footstep: right 0.03, 0.03; left 0.0
+    assert footstep_displacement(steps, (0.0, 2.0)) == pytest.approx(0.02)
+    with pytest.raises(ValueError, match="direction must be a non-zero"):
+        footstep_displacement(steps, (0.0, 0.0))
+    with pytest.raises(ValueError, match="at least two footsteps"):
+        footstep_displacement(Footsteps(np.zeros(2), np.array(["left", "right"]), np.zeros((2, 2)), np.zeros(2)),
+                              (1.0, 0.0))
+
+
+def test_footsteps_of_a_retargeted_walk_follow_the_support_foot():
+    from adherent_lite.mocap.synth import generate_clip
+    from adherent_lite.retarget import retarget
+    from adherent_lite.robots import icub
+
+    clip = generate_clip("forward", duration=6.0, seed=0)
+    traj = retarget(clip.motion, icub(), progress=False)
+    steps = footsteps(traj)
+    assert steps.feet[0] == traj.support_foot[0] and np.all(steps.feet[1:] != steps.feet[:-1])
+    assert len(steps.times) >= 6
+    # each footstep is where that sole is: the left ones left of the right ones (walking along the pelvis heading)
+    heading = traj.base_positions[-1, :2] - traj.base_positions[0, :2]
+    normal = np.array([-heading[1], heading[0]]) / np.linalg.norm(heading)
+    side = (steps.positions - traj.base_positions[0, :2]) @ normal
+    assert side[steps.feet == "left"].mean() > side[steps.feet == "right"].mean() + 0.04
+
+
+def test_generate_follows_the_script():
+    from test_mann_generator import constant_model, standing_output
+
+    gen = generate(constant_model(standing_output()), [(0.0, (0.0, 0.0), (1.0, 0.0)), (0.05, (1.0, 0.0), (1.0, 0.0))],
+                   duration=0.1)
+    assert len(gen.states) == 7
+    assert gen.trajectory().metadata["motion_direction"][1:].tolist() == [[0.0, 0.0]] * 2 + [[1.0, 0.0]] * 4
+    with pytest.raises(ValueError, match="script must be a non-empty list"):
+        generate(constant_model(standing_output()), [(0.5, (1.0, 0.0), (1.0, 0.0))])
