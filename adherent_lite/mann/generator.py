@@ -120,45 +120,66 @@ class TrajectoryGenerator:
         self._future = (np.zeros((r, 2)), np.tile([1.0, 0.0], (r, 1)), np.zeros((r, 2)))  # at rest
         self._joints = (s0, np.zeros_like(s0))
         self._y_prev = None
+        self._weights = tuple(joystick.blending_weights(r, tau)[:, None]
+                              for tau in (joystick.TAU_P, joystick.TAU_D, joystick.TAU_V))
+        self._past = PAST - PAST[0]
+        self._u_key = self._u = None
         self.last_input = None
         self._frames, self._inputs = [], []
         self._record(0.0, R, position, s0, np.zeros_like(s0), np.full(model.n_experts, np.nan), False,
                      np.zeros((r, 2)), (0.0, 0.0), (0.0, 0.0))
 
     # -- kinematics ----------------------------------------------------------------------------------
-    def _facing(self, R_base, s) -> np.ndarray:
-        """World facing direction of base orientation R_base and joints s (§5.4.1)."""
+    def _facing(self, R_base, s=None) -> np.ndarray:
+        """World facing direction of base orientation R_base and joints s (§5.4.1); s=None reuses
+        the forward kinematics the feasible base has just computed at (R_base, joints)."""
         import pinocchio as pin
 
         kin = self._base.kinematics
-        kin.relative_vertices(R_base, s)  # forward kinematics at (R_base, s)
+        if s is not None:
+            kin.relative_vertices(R_base, s)  # forward kinematics at (R_base, s)
         R_chest = pin.updateFramePlacement(kin.model, kin.data, self._chest).rotation
         return facing_directions(R_base, R_chest)
 
     # -- the loop ------------------------------------------------------------------------------------
+    def _desired(self, motion_direction, facing_direction) -> joystick.DesiredTrajectory:
+        """u for the joystick reading, reused while the reading does not change (a held stick)."""
+        key = (motion_direction, facing_direction)
+        try:
+            if key == self._u_key:
+                return self._u
+        except (TypeError, ValueError):  # arrays compare elementwise: no reuse
+            key = None
+        self._u = joystick.desired_trajectory(motion_direction, facing_direction)
+        self._u_key = key if isinstance(motion_direction, tuple) and isinstance(facing_direction, tuple) else None
+        return self._u
+
     def _input(self, u: joystick.DesiredTrajectory) -> np.ndarray:
         c, s = self._facing_now
         R = np.array([[c, -s], [s, c]])  # ᴵR_L
-        idx = PAST - PAST[0]
-        past_p = (self._history_xy[idx] - self._history_xy[-1]) @ R
-        past_d = self._history_dir[idx] @ R
-        past_v = self._history_vel[idx] @ R
-        P = joystick.blend(self._future[0], u.positions, joystick.TAU_P)
-        D = joystick.blend(self._future[1], u.directions, joystick.TAU_D)
-        D /= np.linalg.norm(D, axis=1, keepdims=True)
-        V = joystick.blend(self._future[2], u.velocities, joystick.TAU_V)
-        full_p = np.vstack([past_p, P])
-        length = np.linalg.norm(np.diff(full_p[CURRENT:], axis=0), axis=1).sum()
-        flat = LAYOUT.flatten
-        return np.concatenate([flat(full_p), flat(np.vstack([past_d, D])), flat(np.vstack([past_v, V])),
-                               [length], self._joints[0], self._joints[1]])
+        w_p, w_d, w_v = self._weights
+        P = np.empty((WINDOW_OFFSETS.size, 2))
+        D, V = np.empty_like(P), np.empty_like(P)
+        P[:CURRENT + 1] = (self._history_xy[self._past] - self._history_xy[-1]) @ R
+        D[:CURRENT + 1] = self._history_dir[self._past] @ R
+        V[:CURRENT + 1] = self._history_vel[self._past] @ R
+        P[CURRENT + 1:] = (1 - w_p) * self._future[0] + w_p * u.positions  # Ψ of Eq. (5.4.3)
+        d = (1 - w_d) * self._future[1] + w_d * u.directions
+        D[CURRENT + 1:] = d / np.sqrt((d * d).sum(1, keepdims=True))
+        V[CURRENT + 1:] = (1 - w_v) * self._future[2] + w_v * u.velocities
+        step = np.diff(P[CURRENT:], axis=0)
+        x = np.empty(LAYOUT.input_size)
+        for block, value in (("P", P), ("D", D), ("V", V)):
+            x[LAYOUT.x[block]] = value.T.ravel()  # vec by rows: all x, then all y
+        x[LAYOUT.x["l"]] = np.sqrt((step * step).sum(1)).sum()
+        x[LAYOUT.x["s_prev"]], x[LAYOUT.x["s_dot_prev"]] = self._joints
+        return x
 
     def step(self, motion_direction=(0.0, 0.0), facing_direction=(1.0, 0.0)) -> GeneratorState:
         """Generate the next frame for joystick directions in the local frame (x forward, y left):
         ``motion_direction`` with norm ≤ 1 ((0, 0) = stop) and ``facing_direction`` (any non-zero
         vector, its angle limited as in §5.4.2; (0, 0) = keep facing forward)."""
-        u = joystick.desired_trajectory(motion_direction, facing_direction)
-        x = self._input(u)
+        x = self._input(self._desired(motion_direction, facing_direction))
         self.last_input = x
         model = self.model
         with torch.inference_mode():
@@ -175,7 +196,7 @@ class TrajectoryGenerator:
         self._yaw += 0.0 if stopped else float(y[LAYOUT.y["yaw_rate"]][0]) * self._dt
         R = _rz(self._yaw) @ BASE_UPRIGHT
         position = self._base.step(R, s)
-        facing = self._facing(R, s)
+        facing = self._facing(R)
         xy = position[:2]
         self._history_vel = np.vstack([self._history_vel[1:], (xy - self._history_xy[-1]) / self._dt])
         self._history_xy = np.vstack([self._history_xy[1:], xy])
