@@ -1,4 +1,4 @@
-"""Reader (and writer) for the ADHERENT dataset's YARP log format (DESIGN §6, thesis §5.2).
+"""Reader (and writer) for the ADHERENT dataset's YARP log format (thesis §5.2; taught in ``book/07_mocap_and_retargeting.ipynb``).
 
 The ADHERENT dataset (Zenodo record 6201915) stores the Xsens suit stream as a YARP data-dumper
 log: one line per frame, ``<counter> <timestamp> <bottle>``, where the bottle holds, for every
@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from adherent_lite.mocap.motion import HumanMotion
-from adherent_lite.mocap.skeleton import WBGR_SEGMENTS
+from adherent_lite.mocap.segments import WBGR_SEGMENTS
 
 LINK_TAG = "XsensSuit::vLink::"
 JOINT_TAG = "XsensSuit::vSJoint::"

@@ -110,7 +110,7 @@ def read_bvh(path: str | os.PathLike, scale: float | str = "auto", up: str = "y"
     ``scale`` multiplies file units into metres; ``"auto"`` picks m, cm, mm or inches from the
     height of the rest pose (a 0.8–2.5 m figure) and raises ValueError when none fits. ``up`` is the
     file's vertical axis (``"y"``, the BVH custom, or ``"z"``). ``segment_map`` overrides the
-    detected WBGR segment map (see :func:`adherent_lite.mocap.skeleton.detect_segment_map`).
+    detected WBGR segment map (see :func:`adherent_lite.mocap.segments.detect_segment_map`).
     Malformed files raise :class:`BVHError` (a ValueError) naming the line.
     """
     path = Path(path)

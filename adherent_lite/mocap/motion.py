@@ -6,7 +6,7 @@ forward (the world of the robot chapters). BVH files are usually Y-up; :func:`re
 
 Segment names are those of the source skeleton (``Hips``, ``LeftHip``... for CMU, the Xsens names
 ``Pelvis``, ``T8``... for our synthetic skeleton and the ADHERENT logs); ``segment_map`` says which
-of them play the 13 WBGR segments of thesis Fig. 5.1 (see :mod:`adherent_lite.mocap.skeleton`).
+of them play the 13 WBGR segments of thesis Fig. 5.1 (see :mod:`adherent_lite.mocap.segments`).
 
 >>> import numpy as np
 >>> m = HumanMotion(t=np.arange(3) / 60, names=("Pelvis",), parents=np.array([-1]),
@@ -20,6 +20,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+
+from adherent_lite.mocap.segments import detect_segment_map
 
 ROTATION_TOL = 1e-5  # mocap files store rotations with a few decimals: looser than rigid.ROTATION_TOL
 
@@ -38,7 +40,7 @@ class HumanMotion:
     offsets : (J, 3) rest-pose offset of each segment in its parent's frame (world axes in the rest
         pose), metres; NaN when the source has no skeleton (ADHERENT logs).
     is_end_site : (J,) True for BVH ``End Site`` entries (no orientation of their own).
-    segment_map : WBGR segment name -> name in ``names`` (see ``skeleton.detect_segment_map``).
+    segment_map : WBGR segment name -> name in ``names`` (see ``segments.detect_segment_map``).
     source : where the motion came from (a path or a description).
     """
 
@@ -90,8 +92,6 @@ class HumanMotion:
             raise ValueError(f"is_end_site must have shape ({J},); got {end.shape}")
         segment_map = self.segment_map
         if segment_map is None:
-            from adherent_lite.mocap.skeleton import detect_segment_map
-
             segment_map = detect_segment_map(names)
         elif any(v not in names for v in segment_map.values()):
             missing = sorted(v for v in segment_map.values() if v not in names)

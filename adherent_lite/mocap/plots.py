@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from adherent_lite.mocap.skeleton import WBGR_SEGMENTS
+from adherent_lite.mocap.segments import WBGR_SEGMENTS
 
 
 def draw_triad(ax, position, R, length: float = 0.08, label: str | None = None) -> None:

@@ -1,7 +1,7 @@
 """WBGR segment maps of the BVH skeleton conventions found in CMU-derived downloads (thesis §5.1.1).
 
 Each map says which joint of a skeleton plays each of the 13 WBGR segments
-(:data:`adherent_lite.mocap.skeleton.WBGR_SEGMENTS`). A BVH joint's frame moves the bone hanging
+(:data:`adherent_lite.mocap.segments.WBGR_SEGMENTS`). A BVH joint's frame moves the bone hanging
 from it, so the thigh is the joint at the hip, the shank the one at the knee, and so on. T8 is the
 joint that carries the shoulders and the neck (upper thorax).
 
@@ -16,7 +16,7 @@ joint that carries the shoulders and the neck (upper thorax).
 
 The CMU 3ds Max-friendly (``Hips``/``LeftHip``/``LeftKnee``...) and MotionBuilder-friendly
 (``Hips``/``LeftUpLeg``/``LeftLeg``/``Spine1``...) maps live with the Xsens one in
-:data:`adherent_lite.mocap.skeleton.SEGMENT_MAPS`, which includes these.
+:data:`adherent_lite.mocap.segments.SEGMENT_MAPS`, which includes these.
 
 >>> CONVENTION_MAPS["daz"]["LeftLowerLeg"], CONVENTION_MAPS["iclone"]["T8"]
 ('lShin', 'CC_Base_Spine02')
