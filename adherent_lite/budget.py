@@ -19,6 +19,10 @@ T = TypeVar("T")
 FULL_ENV_VAR = "ADHERENT_LITE_FULL"
 DATA_ENV_VAR = "ADHERENT_LITE_DATA"
 CACHE_ENV_VAR = "ADHERENT_LITE_CACHE"
+THESIS_TIMESTEPS = 20_000_000
+"""Agent steps of one push-recovery training run in the thesis (§4.2.2: 20 million, about 7 days of
+simulated experience): the full-mode default wherever a training run is sized."""
+
 _TRUE = {"1", "true", "yes", "on"}
 _FALSE = {"", "0", "false", "no", "off"}
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from adherent_lite.budget import THESIS_TIMESTEPS
+
 
 def _info(args) -> int:
     from adherent_lite.robots import icub
@@ -84,7 +86,8 @@ def main(argv=None) -> int:
     scene.set_defaults(func=_scene)
     train = sub.add_parser("train-push", help="train the push-recovery policy with PPO (thesis §4.2.2)")
     train.add_argument("--out", required=True, help="output folder: progress.csv, checkpoint.pt, the exported policy")
-    train.add_argument("--steps", type=int, default=20_000_000, help="total agent steps (thesis: 20 million)")
+    train.add_argument("--steps", type=int, default=THESIS_TIMESTEPS,
+                       help=f"total agent steps (default {THESIS_TIMESTEPS:,}, the thesis run)")
     train.add_argument("--envs", type=int, default=None, help="parallel environments (default: CPU count)")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
