@@ -58,10 +58,18 @@ def test_thrown_sphere_hits_the_robot():
     assert heavy.hit.all() and not heavy.success.any()  # a 180 Ns blow knocks the bare PD over
 
 
-def test_run_episode_stops_at_until():
+def test_run_episode_stops_at_until_and_returns_the_summed_reward():
     env = PushRecoveryEnv(randomize=False, pushes=False, joint_position_std=0.0, joint_velocity_std=0.0)
-    out = run_episode(env, ZeroPolicy(), seed=0, until=0.2)
-    assert out == {"fell": False, "fall_time": None, "time": pytest.approx(0.2), "return": out["return"], "steps": 5}
+    terms = []
+    out = run_episode(env, ZeroPolicy(), seed=0, until=0.2,
+                      callback=lambda e, obs, info: terms.append(sum(info["reward_terms"].values())))
+    # Oracle: the same deterministic episode stepped by hand, its rewards summed here.
+    env.reset(seed=0)
+    by_hand = [env.step(np.zeros(23))[1] for _ in range(5)]
+    assert out == {"fell": False, "fall_time": None, "time": pytest.approx(0.2),
+                   "return": pytest.approx(sum(by_hand), rel=1e-12), "steps": 5}
+    assert out["return"] == pytest.approx(sum(terms), rel=1e-9)  # the Table 4.2 terms add up to it
+    assert min(by_hand) > 0  # a standing robot earns every step, so a dropped step would show
     env.close()
 
 
