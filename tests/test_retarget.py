@@ -13,7 +13,7 @@ from adherent_lite.mocap.synth import generate_clip
 from adherent_lite.kinematics import PinocchioKinematics
 from adherent_lite.retarget import (CORRESPONDENCES, TARGET_LINKS, Calibration, OrientationIK,
                                     RetargetedTrajectory, joint_limit_violations, link_targets, retarget,
-                                    retarget_main, support_sliding, swaying)
+                                    retarget_main, robot_reference_joints, support_sliding, swaying)
 from adherent_lite.retarget.wbgr import WBGR_SEGMENTS, closest_yaw, human_motion_from_robot
 from adherent_lite.robots import icub
 
@@ -202,12 +202,24 @@ def test_validation(robot, clip):
                              orientation_errors=np.zeros((2, 12)))
 
 
-def test_weights_change_the_compromise(robot, clip):
-    m = clip.motion.slice(100, 160)
-    light = retarget(m, robot, weights={"l_foot": 1e-3, "r_foot": 1e-3})
-    heavy = retarget(m, robot, weights={"l_foot": 1e3, "r_foot": 1e3})
-    i = TARGET_LINKS.index("l_foot")
-    assert heavy.orientation_errors[:, i].mean() <= light.orientation_errors[:, i].mean() + 1e-9
+@pytest.mark.parametrize("w", [1e-3, 1.0, 1e3])
+def test_weights_change_the_compromise(robot, w):
+    """A foot target yawed by ψ about the vertical conflicts with its leg's targets: the ankle cannot yaw,
+    so only the hip yaw helps, and it turns the upper leg, lower leg and foot alike. The weighted least
+    squares over that one angle x, min w (ψ − x)² + x² + x², gives x = ψ w / (w + 2): foot error
+    2ψ / (w + 2), leg errors ψ w / (w + 2) — weights that were ignored would give ψ/3 and ψ/3 at every w."""
+    psi = 0.4
+    R_base, s0 = np.eye(3), robot_reference_joints(robot)
+    targets = OrientationIK(robot).link_rotations(R_base, s0)
+    foot = TARGET_LINKS.index("l_foot")
+    targets[foot] = targets[foot] @ Rotation.from_rotvec([0.0, 0.0, psi]).as_matrix()
+    reached = OrientationIK(robot).solve(R_base, targets, s0)[1]
+    _, err, _ = OrientationIK(robot, weights={"l_foot": w}).solve(R_base, targets, s0)
+    legs = [TARGET_LINKS.index(name) for name in ("l_upper_leg", "l_lower_leg")]
+    assert err[foot] == pytest.approx(2 * psi / (w + 2), abs=1e-3)
+    np.testing.assert_allclose(err[legs], psi * w / (w + 2), atol=1e-3)
+    others = [i for i in range(len(TARGET_LINKS)) if i != foot and i not in legs]
+    np.testing.assert_allclose(err[others], reached[others], atol=1e-6)  # the other limbs do not take part
 
 
 @pytest.mark.skipif(CMU is None or not CMU.is_file(), reason="real CMU clip not available")
