@@ -123,17 +123,38 @@ def test_same_seed_same_run_and_sync_equals_async():
     assert h0 == h3 and all(torch.equal(a, b) for a, b in zip(p0, p3))  # async workers, same numbers
 
 
+class TargetBandit(gym.Env):
+    """One-step episodes with a constant observation and reward −(a − 0.5)²: the best action is 0.5."""
+
+    observation_space = gym.spaces.Box(-np.inf, np.inf, (1,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    TARGET = 0.5
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.ones(1, np.float32), {}
+
+    def step(self, action):
+        return np.ones(1, np.float32), -float((action[0] - self.TARGET) ** 2), True, False, {}
+
+
 @pytest.mark.parametrize("objective", ["pg", "is", "clip", "kl", "clip_kl"])
 def test_every_objective_trains_and_beta_follows_eq_2_2_41(objective):
-    with PPO(pendulum, seed=0, objective=objective, kl_coef=0.5, kl_target=0.001, **SMALL) as ppo:
-        ppo.learn(256, progress=False)
+    """Eight updates on the bandit (about half a second) move the policy mean from about 0 at least halfway
+    to 0.5 and raise the sampled return, whatever the objective; the KL objectives adapt beta by Eq. (2.2.41)."""
+    with PPO(TargetBandit, seed=0, objective=objective, kl_coef=0.5, kl_target=0.001, n_envs=1, batch_size=128,
+             minibatch_size=32, n_epochs=4, lr=3e-3, hidden=(8,), log_std_init=-1.0) as ppo:
+        before = abs(float(ppo.predict(np.ones(1))[0]) - TargetBandit.TARGET)
+        ppo.learn(8 * 128, progress=False)
+        after = abs(float(ppo.predict(np.ones(1))[0]) - TargetBandit.TARGET)
+    assert before > 0.45 and after < 0.5 * before, (before, after)
+    returns = [row["ep_return_mean"] for row in ppo.history]
+    assert np.mean(returns[-2:]) > returns[0] + 0.1, returns
     for prev, row in zip(ppo.history[:-1], ppo.history[1:]):
-        assert np.isfinite(row["policy_objective"]) and np.isfinite(row["value_loss"])
         if objective in ("kl", "clip_kl"):
             assert row["kl_coef"] == update_kl_coef(prev["kl_coef"], prev["kl"], 0.001)
         else:
             assert row["kl_coef"] == 0.5
-    assert all(torch.isfinite(p).all() for p in ppo.policy.parameters())
 
 
 def test_checkpoint_round_trip_and_resume(tmp_path):
