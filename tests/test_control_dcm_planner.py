@@ -135,6 +135,20 @@ def test_zmp_inside_stance_foot_polygon_in_single_support(planned):
     assert checked > 1000
 
 
+def test_zmp_inside_both_feet_polygon_in_double_support(planned):
+    """In double support the ZMP moves from foot to foot inside the hull of both soles (1 cm margin)."""
+    steps, traj = planned
+    checked = 0
+    for k, ph in enumerate(traj.plan.schedule.phases):
+        if ph.kind != "DS":
+            continue
+        feet = [lip.place_points(LEFT_RECT if steps[i].foot == "left" else LEFT_RECT * [1, -1], steps[i].position,
+                                 steps[i].yaw) for i in ph.contacts]
+        assert np.all(lip.SupportPolygon(feet, margin=0.01).contains(traj.zmp[traj.phase == k])), ph
+        checked += np.sum(traj.phase == k)
+    assert checked > 500
+
+
 def test_left_rectangle_constant_matches_the_robot():
     robots = pytest.importorskip("adherent_lite.robots")
     rect = robots.icub().sole_rectangle("left")
