@@ -1,0 +1,139 @@
+"""Tests of adherent_lite.mann.dataset: contiguous splits, train-only statistics, the minutes table, the cache."""
+
+import time
+
+import numpy as np
+import pytest
+
+from adherent_lite.mann import dataset as D
+from adherent_lite.mann.features import WINDOW_OFFSETS, build_features
+
+SMALL = dict(scale=0.02, block_seconds=10.0, test_fraction=0.3, progress=False)
+REAL = (("cmu_08_01_walk_daz", "forward", "train"), ("cmu_07_01_walk_daz", "forward", "test"))
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """A small dataset (2 % of Table 5.1, two real clips) in a private cache; and its build time."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("ADHERENT_LITE_CACHE", str(tmp_path_factory.mktemp("cache")))
+        mp.setattr(D, "REAL_CLIPS", REAL)
+        start = time.perf_counter()
+        ds = D.build_dataset(**SMALL)
+        seconds = time.perf_counter() - start
+        start = time.perf_counter()
+        again = D.build_dataset(**SMALL)
+        load_seconds = time.perf_counter() - start
+        rebuilt = D.build_dataset(**SMALL, rebuild=True)  # from the cached trajectories
+        yield ds, again, rebuilt, seconds, load_seconds
+
+
+def test_every_clip_and_its_mirror_are_there(built):
+    ds = built[0]
+    names = [c.name for c in ds.clips]
+    assert len(names) == 2 * (5 + len(REAL)) and len(set(names)) == len(names)
+    assert {c.category for c in ds.clips if c.source == "synthetic"} == {"forward", "backward", "side", "diagonal",
+                                                                         "mixed"}
+    for c in ds.clips:
+        if not c.mirrored:
+            mirror = ds.clips[names.index(c.name + "_mirror")]
+            assert (mirror.frames, mirror.category, mirror.source) == (c.frames, c.category, c.source)
+    assert ds.X.shape[1:] == (137,) and ds.Y.shape[1:] == (101,) and ds.X.dtype == np.float32
+    assert np.all(np.isfinite(ds.X)) and np.all(np.isfinite(ds.Y))
+
+
+def test_rows_are_the_features_of_their_frames(built):
+    ds = built[0]
+    k = [c.name for c in ds.clips].index("synthetic_mixed_seed0_37s")
+    traj = ds.trajectory(ds.clips[k].name)
+    X, Y = build_features(traj)
+    rows = ds.clip == k
+    np.testing.assert_allclose(ds.X[rows], X[ds.frame[rows] + WINDOW_OFFSETS[0]], rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(ds.Y[rows], Y[ds.frame[rows] + WINDOW_OFFSETS[0]], rtol=1e-6, atol=1e-6)
+
+
+def test_splits_are_contiguous_and_windows_never_cross_them(built):
+    ds = built[0]
+    assert 0 < ds.test.sum() < len(ds.test)
+    span = WINDOW_OFFSETS[-1] + 1 - WINDOW_OFFSETS[0]  # frames a sample's window (and the next one's) covers
+    for k, c in enumerate(ds.clips):
+        rows = ds.clip == k
+        train, test = ds.frame[rows & ~ds.test], ds.frame[rows & ds.test]
+        if train.size and test.size:
+            assert np.min(np.abs(train[:, None] - test[None, :])) > span  # disjoint windows
+        for split in (train, test):  # each split is a few contiguous runs of >= one block (or the clip)
+            if split.size:
+                runs = np.split(split, np.flatnonzero(np.diff(split) > 1) + 1)
+                assert all(len(r) >= min(10 * 60, c.frames) - span for r in runs)
+
+
+def test_mirrors_and_real_clips_keep_their_split(built):
+    ds = built[0]
+    names = [c.name for c in ds.clips]
+    for k, c in enumerate(ds.clips):
+        if c.mirrored:
+            continue
+        m = names.index(c.name + "_mirror")
+        np.testing.assert_array_equal(ds.block[ds.clip == k], ds.block[ds.clip == m])
+        np.testing.assert_array_equal(ds.test[ds.clip == k], ds.test[ds.clip == m])
+    for stem, _, split in REAL:
+        for name in (stem, stem + "_mirror"):
+            assert np.all(ds.test[ds.clip == names.index(name)] == (split == "test"))
+
+
+def test_statistics_come_from_the_train_split_only(built):
+    ds = built[0]
+    x_mean, x_std, y_mean, y_std = ds.statistics()
+    train = ~ds.test
+    np.testing.assert_allclose(x_mean, ds.X[train].astype(float).mean(0), atol=1e-9)
+    np.testing.assert_allclose(y_std, ds.Y[train].astype(float).std(0), atol=1e-9)
+    poisoned = D.MannDataset(**{**ds.__dict__, "X": np.where(ds.test[:, None], 1e6, ds.X).astype(np.float32)})
+    np.testing.assert_array_equal(poisoned.statistics()[0], x_mean)
+    assert np.all(x_std[[5, 17]] == 0.0)  # the current point of P is L's origin: constant
+
+
+def test_minutes_table(built):
+    ds = built[0]
+    table = ds.minutes_table()
+    assert sum(r["train_samples"] + r["test_samples"] for r in table) == len(ds.X)
+    forward = next(r for r in table if (r["source"], r["category"]) == ("synthetic", "forward"))
+    clip = next(c for c in ds.clips if c.category == "forward" and c.source == "synthetic" and not c.mirrored)
+    assert forward["minutes"] == pytest.approx(clip.frames / 3600) and forward["datapoints"] == clip.frames
+    assert forward["minutes"] == pytest.approx(0.02 * 8.2, abs=1 / 60)  # Table 5.1 forward × scale
+    real = next(r for r in table if r["source"] == "cmu")
+    assert real["train_samples"] > 0 and real["test_samples"] > 0
+
+
+def test_built_once_then_loaded_and_deterministic(built):
+    ds, again, rebuilt, seconds, load_seconds = built
+    assert load_seconds < 0.2 * seconds
+    for a in (again, rebuilt):
+        np.testing.assert_array_equal(a.X, ds.X)
+        np.testing.assert_array_equal(a.test, ds.test)
+        assert a.clips == ds.clips
+
+
+def test_save_load_and_bad_files(built, tmp_path):
+    ds = built[0]
+    back = D.MannDataset.load(ds.save(tmp_path / "ds.npz"))
+    np.testing.assert_array_equal(back.Y, ds.Y)
+    assert back.clips == ds.clips and back.settings == ds.settings
+    np.savez(tmp_path / "other.npz", X=np.zeros(3))
+    with pytest.raises(ValueError, match="not a MannDataset file"):
+        D.MannDataset.load(tmp_path / "other.npz")
+
+
+def test_bad_arguments_give_clear_errors(built):
+    ds = built[0]
+    with pytest.raises(ValueError, match="split must be one of"):
+        ds.split("validation")
+    with pytest.raises(ValueError, match="no clip"):
+        ds.trajectory("nope")
+    with pytest.raises(ValueError, match="block_seconds"):
+        D.build_dataset(block_seconds=5.0)
+    with pytest.raises(ValueError, match="test_fraction"):
+        D.build_dataset(test_fraction=0.9)
+    with pytest.raises(ValueError, match="scale"):
+        D.build_dataset(scale=0.0)
+    X, Y = ds.split("test", source="cmu")
+    assert len(X) == np.sum(ds.mask("test") & ds.mask(source="cmu"))
