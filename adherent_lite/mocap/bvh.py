@@ -59,6 +59,7 @@ from pathlib import Path
 
 import numpy as np
 
+from adherent_lite.checks import as_choice, as_positive
 from adherent_lite.mocap.motion import HumanMotion
 
 _AXES = {"X": 0, "Y": 1, "Z": 2}
@@ -116,8 +117,7 @@ def read_bvh(path: str | os.PathLike, scale: float | str = "auto", up: str = "y"
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"BVH file {path} not found")
-    if up not in AXIS_MAPS:
-        raise ValueError(f"up must be 'y' or 'z'; got {up!r}")
+    as_choice(up, "up", tuple(AXIS_MAPS))
     raw = path.read_bytes()
     text = (gzip.decompress(raw) if path.suffix.lower() == ".gz" else raw).decode(errors="replace")
     skeleton, frame_time, values = parse_bvh(text, path)
@@ -361,10 +361,8 @@ def write_bvh(path: str | os.PathLike, motion: HumanMotion, rotation_order: str 
 
     if sorted(rotation_order) != ["X", "Y", "Z"]:
         raise ValueError(f"rotation_order must be a permutation of 'XYZ'; got {rotation_order!r}")
-    if up not in AXIS_MAPS:
-        raise ValueError(f"up must be 'y' or 'z'; got {up!r}")
-    if not units > 0:
-        raise ValueError(f"units must be positive; got {units}")
+    as_choice(up, "up", tuple(AXIS_MAPS))
+    units = as_positive(units, "units")
     if not np.all(np.isfinite(motion.offsets)):
         raise ValueError("motion has no skeleton offsets (e.g. read from an ADHERENT log); cannot write BVH")
     J = motion.n_segments

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from adherent_lite.checks import as_real
 from adherent_lite.mocap.motion import HumanMotion
 from adherent_lite.mocap.segments import SEGMENT_MAPS, WBGR_SEGMENTS, detect_segment_map, require_segment_map
 
@@ -157,8 +158,7 @@ class SyntheticSkeleton:
     """
 
     def __init__(self, height: float = SYNTH_REFERENCE_HEIGHT):
-        if not (isinstance(height, (int, float)) and 1.2 <= height <= 2.2):
-            raise ValueError(f"height must be a number in [1.2, 2.2] m; got {height!r}")
+        height = as_real(height, "height (m)", 1.2, 2.2)
         k = height / SYNTH_REFERENCE_HEIGHT
         self.scale = k
         self.names = tuple(b[0] for b in _SYNTH_BONES)

@@ -12,7 +12,7 @@ from types import MappingProxyType
 
 import torch
 
-from adherent_lite.checks import as_count, as_real
+from adherent_lite.checks import as_choice, as_count, as_real
 from adherent_lite.rl.policies import ACTION_MODES, ACTIVATIONS, check_sizes
 
 OBJECTIVES = ("pg", "is", "clip", "kl", "clip_kl")
@@ -60,16 +60,9 @@ def check_config(cfg: dict) -> dict:
         c[k] = as_count(c[k], k)
     if c["torch_threads"] is not None:
         c["torch_threads"] = as_count(c["torch_threads"], "torch_threads")
-    if c["vectorization"] not in ("sync", "async"):
-        raise ValueError(f"vectorization must be 'sync' or 'async'; got {c['vectorization']!r}")
-    if c["objective"] not in OBJECTIVES:
-        raise ValueError(f"objective must be one of {OBJECTIVES}; got {c['objective']!r}")
-    if c["lr_schedule"] not in LR_SCHEDULES:
-        raise ValueError(f"lr_schedule must be one of {LR_SCHEDULES}; got {c['lr_schedule']!r}")
-    if c["action_mode"] not in ACTION_MODES:
-        raise ValueError(f"action_mode must be one of {ACTION_MODES}; got {c['action_mode']!r}")
-    if c["activation"] not in ACTIVATIONS:
-        raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}; got {c['activation']!r}")
+    for k, choices in (("vectorization", ("sync", "async")), ("objective", OBJECTIVES), ("lr_schedule", LR_SCHEDULES),
+                       ("action_mode", ACTION_MODES), ("activation", tuple(sorted(ACTIVATIONS)))):
+        as_choice(c[k], k, choices)
     c["lr"] = as_real(c["lr"], "lr", 0.0, low_open=True)
     c["gamma"] = as_real(c["gamma"], "gamma", 0.0, 1.0)
     c["lam"] = as_real(c["lam"], "lam", 0.0, 1.0)

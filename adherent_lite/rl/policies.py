@@ -33,7 +33,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from adherent_lite.checks import as_count, as_finite_array, as_real
+from adherent_lite.checks import as_choice, as_count, as_finite_array, as_real
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
 """Hidden-layer activations accepted by :func:`mlp` (Eqs. 2.1.3, 2.1.4 and the ELU of §5.4)."""
@@ -58,8 +58,7 @@ def mlp(sizes, activation: str = "tanh", output_gain: float = 1.0, seed: int | N
     sizes = check_sizes(sizes, "sizes")
     if len(sizes) < 2:
         raise ValueError(f"sizes must list at least an input and an output width; got {sizes}")
-    if activation not in ACTIVATIONS:
-        raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}; got {activation!r}")
+    as_choice(activation, "activation", tuple(sorted(ACTIVATIONS)))
     gen = torch.Generator().manual_seed(int(seed)) if seed is not None else None
     layers: list[nn.Module] = []
     for k, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:])):

@@ -65,7 +65,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from adherent_lite.checks import as_count
+from adherent_lite.checks import as_array, as_count
 from adherent_lite.rl import checkpoint, losses
 from adherent_lite.rl.config import DEFAULTS, OBJECTIVES, PRESETS, check_config, torch_threads
 from adherent_lite.rl.policies import GaussianPolicy, ValueNet, gaussian_log_prob
@@ -103,10 +103,8 @@ class PPO:
             env_fn = lambda: gymnasium.make(env_id)  # noqa: E731
         if not callable(env_fn):
             raise TypeError(f"env_fn must be a callable returning a gymnasium.Env (or an env id); got {type(env_fn).__name__}")
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
-            raise TypeError(f"seed must be an int or None; got {type(seed).__name__}")
+        self.seed = None if seed is None else as_count(seed, "seed", minimum=0)
         self.config = check_config(hyperparameters)
-        self.seed = None if seed is None else int(seed)
         self.env_fn = env_fn
         c = self.config
 
@@ -157,12 +155,8 @@ class PPO:
         sample (from a generator separate from training's, so predicting does not change a run).
         The observation statistics are used frozen.
         """
-        x = np.asarray(obs, dtype=np.float64)
+        x = as_array(obs, [(self.obs_dim,), ("N", self.obs_dim)], "obs")
         single = x.ndim == 1
-        if x.ndim not in (1, 2) or x.shape[-1] != self.obs_dim:
-            raise ValueError(f"obs must have shape ({self.obs_dim},) or (N, {self.obs_dim}); got {x.shape}")
-        if not np.all(np.isfinite(x)):
-            raise ValueError("obs must be finite")
         xt = torch.as_tensor(self.rollouts.normalize(np.atleast_2d(x)), dtype=torch.float32)
         with torch.no_grad():
             mean = self.policy(xt)
