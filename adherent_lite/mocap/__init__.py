@@ -1,6 +1,8 @@
 """Human motion data (thesis §5.2): BVH and ADHERENT-log readers, skeleton maps onto the 13 WBGR
 segments, mirroring, and the synthetic walking generator that stands in for the thesis dataset.
 
+Taught in ``book/07_mocap_and_retargeting.ipynb``.
+
 >>> from adherent_lite.mocap import read_bvh, WBGR_SEGMENTS
 >>> len(WBGR_SEGMENTS)
 13

@@ -1,5 +1,7 @@
 """BVH (Biovision Hierarchy) motion files: reader with forward kinematics, and writer.
 
+Taught in ``book/07_mocap_and_retargeting.ipynb``.
+
 A BVH file has a ``HIERARCHY`` block (a tree of joints, each with an ``OFFSET`` from its parent and
 a list of ``CHANNELS``, plus ``End Site`` leaves) and a ``MOTION`` block (``Frames:``, ``Frame
 Time:``, then one line of channel values per frame). A joint's pose in its parent is

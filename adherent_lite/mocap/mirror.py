@@ -1,5 +1,7 @@
 """Mirroring a whole human motion (thesis §5.2.1), used to double the dataset.
 
+Taught in ``book/07_mocap_and_retargeting.ipynb``.
+
 The thesis mirrors the base orientation about the world X–Z plane and swaps the left and right
 limbs, mirroring their orientations about the body's mid-sagittal plane. Both are the same
 operation on world poses: with M = diag(1, −1, 1) (the reflection y → −y),

@@ -1,5 +1,7 @@
 """The human motion container shared by the BVH reader, the ADHERENT-log reader and the generator.
 
+Taught in ``book/07_mocap_and_retargeting.ipynb``.
+
 A :class:`HumanMotion` holds, for every frame, the world pose of each segment of a human skeleton:
 positions (N, J, 3) in metres and orientations ᴵR_H (N, J, 3, 3), in a Z-up world frame with x
 forward (the world of the robot chapters). BVH files are usually Y-up; :func:`read_bvh` converts.

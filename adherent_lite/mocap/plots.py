@@ -1,4 +1,7 @@
-"""Matplotlib pictures of human motions (headless): stick figures with the WBGR frames numbered."""
+"""Matplotlib pictures of human motions (headless): stick figures with the WBGR frames numbered.
+
+Taught in ``book/07_mocap_and_retargeting.ipynb``.
+"""
 
 from __future__ import annotations
 

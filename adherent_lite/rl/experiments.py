@@ -1,5 +1,7 @@
 """The chapter's Pendulum-v1 experiments: REINFORCE vs PPO learning curves (book chapter 5).
 
+Taught in ``book/05_policy_gradients_ppo.ipynb``.
+
 :data:`PENDULUM_ALGORITHMS` holds the two configurations compared, both run by :class:`PPO`:
 
 * ``"ppo"`` — the ``pendulum`` preset (clipped surrogate of Eq. 2.2.38, 10 epochs of minibatch

@@ -1,5 +1,7 @@
 """Policy-gradient objectives, from REINFORCE to PPO (thesis §2.2.3, Eqs. 2.2.31-2.2.42).
 
+Taught in ``book/05_policy_gradients_ppo.ipynb``.
+
 Sign convention: as in the thesis, every ``*_objective`` is a quantity to **maximize** by gradient
 ascent (Eq. 2.2.26); a trainer minimizes its negative. All functions take torch tensors (or
 anything ``torch.as_tensor`` accepts) and return a scalar tensor that autograd differentiates.

@@ -1,5 +1,7 @@
 """Finite Markov decision processes solved exactly and by sampling (thesis §2.2.2).
 
+Taught in ``book/05_policy_gradients_ppo.ipynb``.
+
 An MDP ``<S, A, P, R, rho_0, gamma>`` with finitely many states and actions is stored as arrays:
 ``P[s, a, s'] = P(s' | s, a)`` (Eq. 2.2.1) and ``R[s, a, s'] = R(s, a, s')`` (Eq. 2.2.2).
 A stochastic policy is a row-stochastic array ``pi[s, a] = pi(a | s)`` (Eq. 2.2.7).

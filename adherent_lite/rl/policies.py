@@ -1,5 +1,7 @@
 """Actor and critic networks for continuous control (thesis §2.2.1 Eqs. 2.2.8-2.2.9, §4.2.2).
 
+Taught in ``book/05_policy_gradients_ppo.ipynb``.
+
 * :func:`mlp` — a feedforward network (Eq. 2.1.11): hidden layers with ReLU / tanh / ELU, a linear
   output layer (Eq. 2.1.5), orthogonal initialization.
 * :class:`GaussianPolicy` — the diagonal Gaussian policy ``pi_theta(a|s) = N(a; mu_theta(s), diag sigma^2)``

@@ -1,5 +1,7 @@
 """Returns and generalized advantage estimation (thesis §2.2.1 and §4.2.2).
 
+Taught in ``book/05_policy_gradients_ppo.ipynb``.
+
 * :func:`episode_return` — the return of a whole trajectory, ``G(tau) = sum_t gamma^t r_t``
   (Eq. 2.2.13; with ``gamma = 1`` the undiscounted episodic return of Eq. 2.2.3, in general the
   unified form of Eq. 2.2.6), summed directly.
