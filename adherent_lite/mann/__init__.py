@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib
 
+from adherent_lite.mann.dataset import REAL_CLIPS, ClipInfo, MannDataset, build_dataset
 from adherent_lite.mann.features import (LAYOUT, WINDOW_OFFSETS, WINDOW_TIMES, FeatureLayout, build_features,
                                          chest_rotations, facing_directions, feature_frames, feature_layout,
                                          future_length, planar_rotation, signed_angle, to_local, to_world)
@@ -28,6 +29,10 @@ __all__ = [
     "to_world",
     "future_length",
     "signed_angle",
+    "build_dataset",
+    "MannDataset",
+    "ClipInfo",
+    "REAL_CLIPS",
 ]
 
 # torch-backed modules load on first use (importing adherent_lite.mann stays light)
