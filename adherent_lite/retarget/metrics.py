@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from adherent_lite.checks import as_array, as_count
 from adherent_lite.retarget.base import SoleKinematics
 
 
@@ -48,6 +49,7 @@ class Sliding:
 def support_sliding(robot, traj, min_frames: int = 2) -> Sliding:
     """Stance-by-stance drift of the support vertex (see :class:`Sliding`); stances shorter than
     ``min_frames`` are ignored."""
+    min_frames = as_count(min_frames, "min_frames")
     P = vertex_positions(robot, traj)
     v = traj.support_vertex
     N = traj.n_frames
@@ -94,8 +96,6 @@ def swaying(robot, traj) -> dict:
 
 def joint_limit_violations(robot, joint_positions, tol: float = 1e-9) -> dict[str, float]:
     """Joints whose positions leave [lower − tol, upper + tol], mapped to the worst excess [rad]."""
-    s = np.asarray(joint_positions, dtype=float)
-    if s.ndim != 2 or s.shape[1] != robot.n_joints:
-        raise ValueError(f"joint_positions must have shape (N, {robot.n_joints}); got {s.shape}")
+    s = as_array(joint_positions, ("N", robot.n_joints), "joint_positions")
     excess = np.maximum(robot.lower_limits - s, s - robot.upper_limits).max(axis=0)
     return {name: float(e) for name, e in zip(robot.joint_names, excess) if e > tol}
