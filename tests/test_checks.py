@@ -25,7 +25,7 @@ HEAVY = ("torch", "pinocchio", "pybullet", "cvxpy", "gymnasium", "meshcat")
 @pytest.mark.parametrize("module", [
     "adherent_lite", "adherent_lite.rigid", "adherent_lite.urdf", "adherent_lite.multibody", "adherent_lite.robots",
     "adherent_lite.lip", "adherent_lite.control", "adherent_lite.retarget", "adherent_lite.viz", "adherent_lite.cli",
-    "adherent_lite.mocap",
+    "adherent_lite.mocap", "adherent_lite.nn_scratch", "adherent_lite.kinematics", "adherent_lite.chapters",
 ])
 def test_light_modules_import_no_heavy_dependency(module):
     """The import rule of the checks module docstring: heavy dependencies load inside the functions that use them."""
