@@ -39,7 +39,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from adherent_lite.checks import as_choice, as_real
+from adherent_lite.checks import as_choice, as_finite_array, as_real
 
 N_TAXELS = 48
 """Taxels of one iCub palm (thesis Fig. A.1b)."""
@@ -134,17 +134,12 @@ def _check_readings(x, name: str, shape_tail: tuple[int, ...], what: str) -> np.
     Float readings are rounded to the nearest integer (the skin driver outputs 8-bit values).
     """
     arr = np.asarray(x)
-    if arr.dtype == object or arr.dtype == bool or not (
-        np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)
-    ):
-        raise TypeError(f"{name} must be a real numeric array of skin readings; got dtype {arr.dtype}")
+    if arr.dtype == bool:
+        raise TypeError(f"{name} must be a real numeric array of skin readings; got dtype bool")
+    arr = as_finite_array(arr, name, dtype=arr.dtype)
     if arr.ndim != 1 + len(shape_tail) or arr.shape[1:] != shape_tail or arr.shape[0] < 1:
         hint = f"; use {name}[None] for a single {what}" if arr.shape == shape_tail else ""
         raise ValueError(f"{name} must have shape (N, {', '.join(map(str, shape_tail))}) with N >= 1; got {arr.shape}{hint}")
-    if np.issubdtype(arr.dtype, np.floating):
-        bad = ~np.isfinite(arr)
-        if bad.any():
-            raise ValueError(f"{name} must be finite; got {int(bad.sum())} NaN or inf entries")
     lo, hi = arr.min(), arr.max()
     if lo < 0 or hi > 255:
         raise ValueError(f"{name} must hold skin readings in [0, 255]; got values in [{lo}, {hi}]")
