@@ -73,6 +73,10 @@ def test_resume_gives_the_same_result_as_an_uninterrupted_run(tmp_path):
     assert resumed.history.train_loss == full.history.train_loss
     other = train_mann(X, Y, epochs=1, seed=4, **ARCH)
     assert not torch.equal(other.layers[0].weight, train_mann(X, Y, epochs=1, seed=3, **ARCH).layers[0].weight)
+    from adherent_lite.mann.train import model_from_checkpoint
+
+    exported = model_from_checkpoint(tmp_path / "a" / CHECKPOINT)
+    assert torch.equal(exported.layers[1].weight, full.layers[1].weight) and exported.metadata["epochs"] == 3
     ckpt = torch.load(tmp_path / "a" / CHECKPOINT, weights_only=False)
     assert ckpt["optimizer"]["param_groups"][0]["weight_decay"] == 2.5e-3
 
@@ -109,3 +113,22 @@ def test_cli_trains_resumes_and_exports(tmp_path, capsys):
     model = load_mann(tmp_path / "run" / "mann.pt")
     assert model.n_experts == 2 and model.metadata["epochs"] == 2 and model.metadata["n_train"] == 20
     assert "train-mann" in model.metadata["command"]
+    assert len(model.metadata["initial_joints"]) == 32 and model.metadata["history"]["epochs"] == 2
+    test = np.zeros(40, bool)
+    test[30:] = True
+    np.savez(tmp_path / "ds.npz", X=X, Y=Y, test=test)  # the MannDataset layout
+    assert main(["train-mann", "--data", str(tmp_path / "ds.npz"), "--out", str(tmp_path / "run2"), "--quiet",
+                 "--epochs", "1"]) == 0
+    assert load_mann(tmp_path / "run2" / "mann.pt").metadata["n_train"] == 30
+
+
+def test_standing_posture_picks_the_still_rows():
+    from adherent_lite.mann.features import LAYOUT
+    from adherent_lite.mann.train import standing_posture
+
+    X = np.zeros((6, 137))
+    X[:, LAYOUT.x["s_prev"]] = np.arange(6)[:, None]
+    V = LAYOUT.points(X[:, LAYOUT.x["V"]])
+    V[:3, 5] = [0.5, 0.0]  # rows 0-2 walk
+    X[:, LAYOUT.x["V"]] = LAYOUT.flatten(V)
+    assert np.allclose(standing_posture(X), 4.0)

@@ -194,10 +194,34 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
                               "history": asdict(history), "numpy_rng": rng.bit_generator.state,
                               "torch_rng": torch.get_rng_state(), "seed": seed}, ckpt_path)
     model.history = history
-    model.metadata = {"epochs": history.epochs, "seed": seed, "wall_time_s": round(history.wall_time, 1),
+    model.metadata = {"history": asdict(history), "epochs": history.epochs, "seed": seed, "wall_time_s": round(history.wall_time, 1),
                       "batch_size": batch_size, "lr": lr, "weight_decay": weight_decay, "T_0": T_0,
                       "T_mult": T_mult, "n_train": int(X_train.shape[0]), **dict(metadata or {})}
     return model.eval()
+
+
+def model_from_checkpoint(path) -> MANN:
+    """The MANN (eval mode, with ``.history`` and ``.metadata``) of a training ``checkpoint.pt``, e.g.
+    to export a run that is still going or was stopped."""
+    ckpt = torch.load(Path(path), map_location="cpu", weights_only=False)
+    model = MANN(**ckpt["config"])
+    model.load_state_dict(ckpt["model"])
+    model.history = TrainingHistory(**ckpt["history"])
+    model.metadata = {"epochs": model.history.epochs, "seed": ckpt["seed"],
+                      "wall_time_s": round(model.history.wall_time, 1)}
+    return model.eval()
+
+
+def standing_posture(X) -> np.ndarray:
+    """Median joint posture s_{i−1} of the input rows where the robot stands (current ground speed
+    < 2 cm/s, joint speeds < 0.1 rad/s), the generator's starting posture; the median of all rows
+    when none stands."""
+    from adherent_lite.mann.features import CURRENT, LAYOUT
+
+    X = as_finite_array(X, "X", ndim=(2,))
+    speed = np.hypot(*LAYOUT.points(X[:, LAYOUT.x["V"]])[:, CURRENT].T)
+    still = (speed < 0.02) & (np.abs(X[:, LAYOUT.x["s_dot_prev"]]).max(1) < 0.1)
+    return np.median(X[still if still.any() else slice(None), LAYOUT.x["s_prev"]], axis=0)
 
 
 def train_mann_main(argv=None) -> int:
@@ -207,8 +231,8 @@ def train_mann_main(argv=None) -> int:
     import sys
 
     parser = argparse.ArgumentParser(prog="adherent-lite train-mann", description=train_mann_main.__doc__)
-    parser.add_argument("--data", required=True, help=".npz with X_train, Y_train (and optionally X_test, Y_test): "
-                        "unnormalized Eq. 5.4.1/5.4.2 features")
+    parser.add_argument("--data", required=True, help=".npz of unnormalized Eq. 5.4.1/5.4.2 features: X_train, "
+                        "Y_train (optionally X_test, Y_test), or a MannDataset file (X, Y, test)")
     parser.add_argument("--out", required=True, help="run folder: checkpoint.pt, mann.pt, history.json")
     parser.add_argument("--epochs", type=int, default=None, help="default: budget(default=3, full=150)")
     parser.add_argument("--experts", type=int, default=4, help="K (thesis 4)")
@@ -221,7 +245,12 @@ def train_mann_main(argv=None) -> int:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     with np.load(args.data) as data:
-        arrays = {k: data[k] for k in ("X_train", "Y_train", "X_test", "Y_test") if k in data}
+        if "test" in data:
+            test = data["test"].astype(bool)
+            arrays = {"X_train": data["X"][~test], "Y_train": data["Y"][~test], "X_test": data["X"][test],
+                      "Y_test": data["Y"][test]}
+        else:
+            arrays = {k: data[k] for k in ("X_train", "Y_train", "X_test", "Y_test") if k in data}
     stride = as_count(args.stride, "--stride")
     start = time.perf_counter()
     model = train_mann(arrays["X_train"][::stride], arrays["Y_train"][::stride], arrays.get("X_test"),
@@ -229,6 +258,7 @@ def train_mann_main(argv=None) -> int:
                        seed=args.seed, batch_size=args.batch_size, lr=args.lr, n_experts=args.experts,
                        progress=False if args.quiet else None,
                        metadata={"data": str(args.data), "stride": stride,
+                                 "initial_joints": standing_posture(arrays["X_train"]).tolist(),
                                  "command": "adherent-lite train-mann " + " ".join(argv if argv is not None
                                                                                    else sys.argv[2:])})
     out = Path(args.out)
