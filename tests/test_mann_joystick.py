@@ -6,29 +6,38 @@ import numpy as np
 import pytest
 
 from adherent_lite.mann.joystick import (TAU_D, TAU_P, TAU_V, bezier_control_points, blend, blending_weights,
-                                         desired_trajectory, facing_angle)
+                                         desired_trajectory, facing_angle, quadratic_bezier)
 
 
-def test_forward_bezier_by_hand():
-    # P0 = 0, P1 = (0.4, 0) (0.416 clipped to the 0.4 m semi-axis), P2 = (0.4, 0): x(t) = 0.4 (2t - t^2)
+def test_bezier_points_by_hand():
+    # P0 = 0, P1 = (0.4, 0), P2 = (0.4, 0.35): B(1/2) = 0.5 P1 + 0.25 P2
+    assert np.allclose(quadratic_bezier((0, 0), (0.4, 0), (0.4, 0.35), [0.5]), [[0.3, 0.0875]])
+
+
+def test_forward_path_by_hand():
+    # P0 = 0, P1 = (0.4, 0) (0.416 clipped to the 0.4 m semi-axis), P2 = (0.4, 0): a straight segment,
+    # so equal arc length means equal steps of 0.4/6 m and a constant 0.4 m/s
     u = desired_trajectory((1.0, 0.0), (1.0, 0.0))
-    t = np.arange(1, 7) / 6
-    assert np.allclose(u.positions[:, 0], 0.4 * (2 * t - t ** 2))
-    assert np.allclose(u.positions[0], [0.4 * 11 / 36, 0.0])
-    assert np.allclose(u.positions[:, 1], 0)
+    assert np.allclose(u.positions, np.column_stack([0.4 * np.arange(1, 7) / 6, np.zeros(6)]), atol=1e-9)
     assert np.allclose(u.directions, [[1, 0]] * 6)
-    # V by differentiation over the 1/6 s spacing
-    assert np.allclose(u.velocities[0], u.positions[0] * 6)
-    assert np.allclose(u.velocities[3], (u.positions[3] - u.positions[2]) * 6)
+    assert np.allclose(u.velocities, [[0.4, 0.0]] * 6, atol=1e-8)  # V by differentiation over 1/6 s
     assert not u.stop
+
+
+def test_curved_path_is_sampled_at_equal_arc_length():
+    p = bezier_control_points((0.6, 0.8))
+    dense = quadratic_bezier(*p, np.linspace(0, 1, 100001))
+    s = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+    u = desired_trajectory((0.6, 0.8), (1.0, 0.0))
+    for j, point in enumerate(u.positions, 1):
+        k = np.argmin(np.linalg.norm(dense - point, axis=1))
+        assert abs(s[k] - j / 6 * s[-1]) < 1e-4  # at j/6 of the length
+    assert np.allclose(u.positions[-1], p[2])
 
 
 def test_side_and_backward_end_points_lie_on_the_semi_ellipses():
     p0, p1, p2 = bezier_control_points((0.0, 1.0))  # left
     assert np.allclose(p2, [0, 0.35]) and np.allclose(p1, [0.016, 0])
-    u = desired_trajectory((0.0, 1.0), (1.0, 0.0))
-    t = 0.5  # the 3rd point: 2 (1-t) t P1 + t^2 P2
-    assert np.allclose(u.positions[2], [2 * 0.25 * 0.016, 0.25 * 0.35])
     assert np.allclose(desired_trajectory((-1.0, 0.0), (1, 0)).positions[-1], [-0.25, 0])
     assert np.allclose(bezier_control_points((-1.0, 0.0))[1], [-0.25, 0])
     for angle in np.linspace(-math.pi, math.pi, 13):

@@ -17,14 +17,19 @@ Processing:
    ellipse for a fully tilted stick (|m| = 1), proportionally inside for a partial tilt. The control
    point P₁ lies on the forward axis at P₂'s forward coordinate pushed 1.6 cm further out (the
    original ADHERENT code's choice, not in the thesis), so the curve leaves along the current facing
-   direction and bends towards P₂. P* samples it at t = j/r, j = 1..r (r = 6; the current point is
-   not repeated), i.e. at the future times j·T/r of the T = 1 s future window.
+   direction and bends towards P₂. P* takes r = 6 points of it at equal arc length, the j-th at
+   j/r of the curve's length (the current point is not repeated), for the future times j·T/r of
+   the T = 1 s window: the desired path is travelled at constant speed, like the steady walking of
+   the data. (The thesis only says "subsampling"; sampling the Bézier parameter uniformly instead,
+   as the original code does, makes the path decelerate towards P₂, and that code then rescales V*
+   to a fixed 0.4 m/s.)
 2. **Facing directions D*** — from the current one (local forward, angle 0) progressively to the
    desired angle ϑ: angle j·ϑ/r at the j-th point. ϑ is limited to [−π/4, π/4] for forward
    walking and to [−π/9, π/9] for backward or sideways walking ("forward" here: m_x ≥ |m_y|, the
    motion direction within 45° of the forward axis). A stop request forces ϑ = 0 (no turning on
    the spot, as in the original code).
-3. **Velocities V*** — by differentiating P* in time: V*_j = (P*_j − P*_{j−1}) / (T/r), P*_0 = 0.
+3. **Velocities V*** — by differentiating P* in time: V*_j = (P*_j − P*_{j−1}) / (T/r), P*_0 = 0
+   (a constant speed, the path length over T, along the chords).
 4. **Blending** Ψ(a, a*, t, τ) = diag(1 − t^τ) a + diag(t^τ) a*, Eq. (5.4.3), with t the r values
    equally spaced in [0, 1] (so the first point keeps the network's prediction, the last takes
    the user's), τ_P = 1.5, τ_D = 1.3, τ_V = 1.3.
@@ -87,6 +92,21 @@ def quadratic_bezier(p0, p1, p2, t) -> np.ndarray:
     return (1 - t) ** 2 * p0 + 2 * (1 - t) * t * p1 + t ** 2 * p2
 
 
+def bezier_by_arc_length(p0, p1, p2, fractions, n_dense: int = 513) -> np.ndarray:
+    """Points (len(fractions), 2) of the Bézier curve at the given fractions of its arc length
+    (the length from a dense polyline of ``n_dense`` points, inverted by linear interpolation).
+
+    >>> bezier_by_arc_length((0, 0), (0.4, 0), (0.4, 0), [0.5, 1.0]).round(6).tolist()
+    [[0.2, 0.0], [0.4, 0.0]]
+    """
+    t = np.linspace(0.0, 1.0, n_dense)
+    dense = quadratic_bezier(p0, p1, p2, t)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(dense, axis=0).T))])
+    if s[-1] == 0.0:
+        return np.repeat(dense[:1], len(fractions), axis=0)
+    return quadratic_bezier(p0, p1, p2, np.interp(np.asarray(fractions, dtype=float) * s[-1], s, t))
+
+
 def bezier_control_points(motion_direction) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(P₀, P₁, P₂) of the desired path for a motion direction (see the module docstring, step 1).
 
@@ -124,7 +144,7 @@ def desired_trajectory(motion_direction, facing_direction, n_points: int = N_FUT
     m = check_motion_direction(motion_direction)
     angle = facing_angle(m, facing_direction)
     j = np.arange(1, n_points + 1) / n_points
-    positions = quadratic_bezier(*bezier_control_points(m), j)
+    positions = bezier_by_arc_length(*bezier_control_points(m), j)
     angles = angle * j
     directions = np.column_stack([np.cos(angles), np.sin(angles)])
     velocities = np.diff(np.vstack([np.zeros(2), positions]), axis=0) / (horizon / n_points)
