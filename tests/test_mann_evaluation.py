@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from adherent_lite.mann.evaluation import Footsteps, footstep_displacement, footsteps, generate, joint_rmse
+from adherent_lite.mann.evaluation import (Footsteps, footstep_displacement, footsteps, generate, joint_rmse,
+                                          rollout_error)
 from adherent_lite.mann.features import LAYOUT
 
 
@@ -64,3 +65,23 @@ def test_generate_follows_the_script():
     assert gen.trajectory().metadata["motion_direction"][1:].tolist() == [[0.0, 0.0]] * 2 + [[1.0, 0.0]] * 4
     with pytest.raises(ValueError, match="script must be a non-empty list"):
         generate(constant_model(standing_output()), [(0.5, (1.0, 0.0), (1.0, 0.0))])
+
+
+def test_rollout_error_of_a_constant_model_by_hand():
+    from test_mann_generator import constant_model, standing_output
+
+    from adherent_lite.mann.features import feature_frames
+    from adherent_lite.mocap.synth import generate_clip
+    from adherent_lite.retarget import retarget
+    from adherent_lite.robots import icub
+
+    traj = retarget(generate_clip("forward", duration=4.0, seed=1).motion, icub(), progress=False)
+    y = standing_output()
+    res = rollout_error(constant_model(y), traj, seconds=1.5)
+    f0 = feature_frames(traj.n_frames)[0]
+    ref = traj.joint_positions[f0 + 1:f0 + 91]
+    expected = np.degrees(np.sqrt(np.mean((ref - y[LAYOUT.y["s"]]) ** 2)))
+    assert res["joint_rmse_deg"] == pytest.approx(expected)
+    assert res["rmse_per_second_deg"].shape == (1,) and len(res["generator"].states) == 91
+    states = res["generator"].states  # after the first step's jump to the constant posture it stands still
+    assert np.allclose(states[1].base_pose, states[-1].base_pose)

@@ -61,6 +61,36 @@ def joint_rmse(Y_hat, Y, X) -> JointRMSE:
     return JointRMSE(float(rms(err_mann)), float(rms(err_pers)), rms(err_mann, 0), rms(err_pers, 0))
 
 
+def rollout_error(model, trajectory, seconds: float = 10.0, robot=None) -> dict:
+    """Autoregressive error against a recorded (held-out) retargeted clip: the generator starts from
+    the clip's posture at its first feature frame and, instead of a joystick, is given the clip's own
+    future path (P, D, V of its features) as u at every step, for ``seconds``. Returns the joint
+    RMSE over the rollout [deg], its growth (RMSE per second, (n_seconds,)), the generator and the
+    distances travelled by the clip and by the rollout [m]. The generator starts at rest, so clips
+    that start standing compare best."""
+    from adherent_lite.mann.features import CURRENT, FPS, LAYOUT, build_features, feature_frames
+    from adherent_lite.mann.generator import TrajectoryGenerator
+    from adherent_lite.mann.joystick import DesiredTrajectory
+
+    X, _ = build_features(trajectory, robot)
+    frames = feature_frames(trajectory.n_frames)
+    n = min(int(round(as_positive(seconds, "seconds") * FPS)), len(frames) - 1)
+    gen = TrajectoryGenerator(model, robot=robot, initial_joints=X[0, LAYOUT.x["s_prev"]])
+    future = slice(CURRENT + 1, None)
+    for k in range(1, n + 1):
+        P, D, V = (LAYOUT.points(X[k, LAYOUT.x[b]])[future] for b in ("P", "D", "V"))
+        gen.step(desired=DesiredTrajectory(P, D, V, 0.0, False))
+    generated = gen.trajectory()
+    reference = trajectory.joint_positions[frames[0]:frames[0] + n + 1]
+    err = np.degrees(generated.joint_positions - reference)
+    per_second = [float(np.sqrt(np.mean(err[1 + j * FPS:1 + (j + 1) * FPS] ** 2))) for j in range(n // FPS)]
+    ref_xy = trajectory.base_positions[frames[0]:frames[0] + n + 1, :2]
+    return {"joint_rmse_deg": float(np.sqrt(np.mean(err[1:] ** 2))), "rmse_per_second_deg": np.array(per_second),
+            "generator": gen, "reference_travel_m": float(np.linalg.norm(ref_xy[-1] - ref_xy[0])),
+            "generated_travel_m": float(np.linalg.norm(generated.base_positions[-1, :2]
+                                                       - generated.base_positions[0, :2]))}
+
+
 def generate(model, script, duration: float = 10.0, **generator_options):
     """Run a :class:`~adherent_lite.mann.generator.TrajectoryGenerator` for ``duration`` seconds.
 

@@ -175,11 +175,15 @@ class TrajectoryGenerator:
         x[LAYOUT.x["s_prev"]], x[LAYOUT.x["s_dot_prev"]] = self._joints
         return x
 
-    def step(self, motion_direction=(0.0, 0.0), facing_direction=(1.0, 0.0)) -> GeneratorState:
+    def step(self, motion_direction=(0.0, 0.0), facing_direction=(1.0, 0.0), desired=None) -> GeneratorState:
         """Generate the next frame for joystick directions in the local frame (x forward, y left):
         ``motion_direction`` with norm ≤ 1 ((0, 0) = stop) and ``facing_direction`` (any non-zero
-        vector, its angle limited as in §5.4.2; (0, 0) = keep facing forward)."""
-        x = self._input(self._desired(motion_direction, facing_direction))
+        vector, its angle limited as in §5.4.2; (0, 0) = keep facing forward). ``desired``, a
+        :class:`~adherent_lite.mann.joystick.DesiredTrajectory`, replaces the joystick's u (e.g. the
+        future path of a recorded clip); it is blended the same way."""
+        if desired is not None and not isinstance(desired, joystick.DesiredTrajectory):
+            raise TypeError(f"desired must be a DesiredTrajectory; got {type(desired).__name__}")
+        x = self._input(desired or self._desired(motion_direction, facing_direction))
         self.last_input = x
         model = self.model
         with torch.inference_mode():
