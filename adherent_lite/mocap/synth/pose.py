@@ -43,8 +43,8 @@ which spans from the heel (0.05 behind the ankle) to the ball (0.145 ahead) of t
 SWAY_SIGMA = 0.25
 """Gaussian smoothing of the ZMP-like support reference that gives the pelvis path: chosen so that
 the lateral sway toward the stance foot is a few centimetres (measured: ±3.8 cm about the feet
-midpoint; the pelvis of a walking person moves about 4–5 cm side to side, Saunders, Inman &
-Eberhart 1953, "The major determinants in normal and pathological gait")."""
+midpoint, more than a walking person's pelvis, which moves about 4–5 cm side to side in all:
+Saunders, Inman & Eberhart 1953, "The major determinants in normal and pathological gait")."""
 HEADING_SIGMA = 0.3
 """Smoothing of the mean foot yaw that gives the pelvis heading: about a step period, so the heading
 follows the path but not each step."""
