@@ -1,4 +1,4 @@
-"""Run sizes (default vs full mode) and the location of shipped data files (DESIGN §5).
+"""Run sizes (default vs full mode) and the location of shipped data files (``docs/architecture.md`` §5).
 
 Notebooks write their size knobs where the reader sees them::
 

@@ -28,7 +28,7 @@ columns change). :class:`PinocchioKinematics` keeps the stateless calls of
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -36,6 +36,7 @@ from adherent_lite import checks, multibody, rigid
 
 _FAST_ROTATION_TOL2 = (rigid.ROTATION_TOL / 4) ** 2
 _LAST_ROW = [0.0, 0.0, 0.0, 1.0]
+_BASE_ANGULAR = np.hstack([np.zeros((3, 3)), np.eye(3)])  # ∂ᴵω_F/∂[ᴵṗ_B; ᴵω_B] in the mixed representation
 
 
 def pinocchio_configuration(H_base, s) -> np.ndarray:
@@ -69,6 +70,12 @@ def pinocchio_velocity(H_base, nu) -> np.ndarray:
     return np.concatenate([multibody.base_velocity_map(H_base) @ nu[:6], nu[6:]])
 
 
+class _FrameList(NamedTuple):
+    joints: list          # pinocchio joint id of each frame
+    placements: np.ndarray  # (k, 4, 4) frame placements in their joints
+    supports: np.ndarray    # (k, 1, 6 + n) 1 on the columns that move each frame
+
+
 class Kinematics:
     """Stateful kinematics of a free-floating robot on pinocchio: :meth:`update` once, then query.
 
@@ -97,6 +104,14 @@ class Kinematics:
         self._frame_joints = tree.frame_links + 1  # pinocchio joint ids
         self._frame_placements = tree.frame_placements
         self._oMi = [self.data.oMi[j] for j in range(model.njoints)]  # updated in place by pinocchio
+        self._frame_lists: dict[tuple[str, ...], _FrameList] = {}  # name lists resolved once
+        # columns of each joint's Jacobian that move it: its support in the tree (Eq. 1.2.23)
+        self._supports = np.zeros((model.njoints, 6 + self.n_joints))
+        for j in range(1, model.njoints):
+            for k in model.supports[j]:
+                if k >= 1:
+                    start = model.joints[k].idx_v
+                    self._supports[j, start:start + model.joints[k].nv] = 1.0
         self._q = np.zeros(model.nq)
         self.H_base = self.s = self.nu = None
         self._cmm = self._mass_matrix = self._joint_poses = None
@@ -132,6 +147,20 @@ class Kinematics:
         self._pin.computeJointJacobians(self.model, self.data, q)  # also forward kinematics (oMi)
         self.H_base, self.s, self.nu = H_base, s, nu
         self._T = multibody.base_velocity_map(H_base)  # ᴮν_base = T ν_base
+        self._cmm = self._mass_matrix = self._joint_poses = None
+        return self
+
+    def update_joints(self, s) -> Kinematics:
+        """Move the joints to ``s`` and keep the base pose of the last :meth:`update`; returns ``self``.
+
+        For loops that hold the base still, such as the retargeting IK (base orientation given):
+        only ``s`` is validated. ν is cleared (call :meth:`update` to set it).
+        """
+        self._require()
+        s = self._vector(s, (self.n_joints,), "s")
+        self._q[7:] = s
+        self._pin.computeJointJacobians(self.model, self.data, self._q)
+        self.s, self.nu = s, None
         self._cmm = self._mass_matrix = self._joint_poses = None
         return self
 
@@ -185,20 +214,27 @@ class Kinematics:
 
     def frame_poses(self, frames: Sequence[str] | None = None) -> np.ndarray:
         """(k, 4, 4) poses of ``frames`` (default: all of ``frame_names``, in that order)."""
-        idx = self._frame_list(frames)
-        self._require()
         if frames is not None:
-            return np.array([self._oMi[j].homogeneous for j in self._frame_joints[idx]]) @ self._frame_placements[idx]
+            entry = self._frame_list(frames)
+            self._require()
+            return np.array([self._oMi[j].homogeneous for j in entry.joints]).reshape(-1, 4, 4) @ entry.placements
+        self._require()
         if self._joint_poses is None:
             self._joint_poses = np.array([M.homogeneous for M in self._oMi])
         return self._joint_poses[self._frame_joints] @ self._frame_placements
 
-    def _frame_list(self, frames) -> np.ndarray | slice:
-        if frames is None:
-            return slice(None)
+    def _frame_list(self, frames) -> _FrameList:
+        """The joints, placements and supports of a list of frame names, resolved once per list."""
         if isinstance(frames, str):
             raise TypeError("frames must be a sequence of frame names (e.g. ['l_sole', 'r_sole']), not a string")
-        return np.array([self.frame_index(f) for f in frames], dtype=int)
+        key = tuple(frames)
+        entry = self._frame_lists.get(key)
+        if entry is None:
+            idx = np.array([self.frame_index(f) for f in key], dtype=int)
+            joints = self._frame_joints[idx]
+            entry = self._frame_lists[key] = _FrameList(joints.tolist(), self._frame_placements[idx],
+                                                        self._supports[joints, None, :])
+        return entry
 
     def jacobian(self, frame: str, representation: str = "mixed") -> np.ndarray:
         """(6, 6 + n) Jacobian of a frame, as :meth:`KinematicTree.jacobian` (Eqs. 1.2.22-1.2.24).
@@ -213,6 +249,20 @@ class Kinematics:
         if representation == "left":
             return self._pin.getFrameJacobian(self.model, self.data, fid, self._pin.LOCAL)
         return self._mixed(self._pin.getFrameJacobian(self.model, self.data, fid, self._pin.LOCAL_WORLD_ALIGNED))
+
+    def angular_jacobians(self, frames: Sequence[str]) -> np.ndarray:
+        """(k, 3, 6 + n) angular rows of the mixed Jacobians of ``frames``, ᴵω_{I,F} = J_ω ν (Eq. 1.2.24).
+
+        For orientation tasks (the retargeting IK, the torso task of the walking QP): the joint
+        columns are the world joint axes on the frame's path (Eq. 1.2.23), zero elsewhere, read for
+        all frames at once from the world joint Jacobian ``data.J`` of the update; the base columns
+        are [0 I] (ᴵω_B enters every frame's angular velocity). Equals ``jacobian(frame)[3:]`` (tested).
+        """
+        entry = self._frame_list(frames)
+        self._require()
+        J = self.data.J[3:] * entry.supports
+        J[:, :, :6] = _BASE_ANGULAR
+        return J
 
     def frame_velocity(self, frame: str) -> np.ndarray:
         """Mixed velocity [ᴵȯ_F; ᴵω_{I,F}] = J_F ν of a frame (Eq. 1.2.24); needs ν in the update."""

@@ -12,7 +12,7 @@
 This is a low layer: it knows nothing about iCub. Foot rectangles come in as corner arrays (for
 iCub, ``robots.icub().sole_rectangle("left").corners()``).
 
-Errata (DESIGN §5), all checked numerically in ``book/03_lip_zmp_dcm.ipynb``:
+Errata (``docs/architecture.md`` §5), all checked numerically in ``book/03_lip_zmp_dcm.ipynb``:
 
 * Eq. (1.3.2c) prints ``f_z = −m|g|`` and hypothesis 3 of §1.3.1 prints the height as
   ``e3ᵀ(x_p − x_CoM)``. Both signs are flipped: the CoM is *above* the contact,

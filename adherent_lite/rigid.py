@@ -1,6 +1,6 @@
 """Rigid-body transforms, velocities and forces (thesis §1.1 and the Notation section).
 
-Conventions (DESIGN §3): ``H`` is a 4×4 homogeneous transform ᴬH_B (frame B seen from frame A),
+Conventions (``docs/architecture.md`` §3): ``H`` is a 4×4 homogeneous transform ᴬH_B (frame B seen from frame A),
 ``R`` a rotation ᴬR_B, 6D velocities are ordered ``[linear; angular]`` and wrenches
 ``[force; torque]``.
 
@@ -478,29 +478,29 @@ def wrench_representation_transform(H, from_: str = "left", to: str = "mixed") -
     return force_transform(_representation_change(H, from_, to))
 
 
-def convert_velocity(v, H, from_: str = "left", to: str = "mixed") -> np.ndarray:
+def convert_velocity(H, v, from_: str = "left", to: str = "mixed") -> np.ndarray:
     """Re-express the 6D velocity ``v`` = [linear; angular] of B relative to A, H = ᴬH_B.
 
     Representations "left" (body, Eq. 1.1.20), "right" (inertial, Eq. 1.1.24), "mixed"
     (Eq. 1.1.37); see :func:`velocity_representation_transform`. Peer: ``SE3.act(pin.Motion(v))``.
 
     >>> H = transform(np.eye(3), [1.0, 0.0, 0.0])
-    >>> convert_velocity([0.0, 0.0, 0.0, 0.0, 0.0, 1.0], H, from_="mixed", to="right")
+    >>> convert_velocity(H, [0.0, 0.0, 0.0, 0.0, 0.0, 1.0], from_="mixed", to="right")
     array([ 0., -1.,  0.,  0.,  0.,  1.])
     """
     v = as_array(v, (6,), "v")
     return velocity_representation_transform(H, from_, to) @ v
 
 
-def convert_wrench(f, H, from_: str = "left", to: str = "mixed") -> np.ndarray:
+def convert_wrench(H, f, from_: str = "left", to: str = "mixed") -> np.ndarray:
     """Re-express the wrench ``f`` = [force; torque] between the frames B ("left"), A ("right")
     and B[A] ("mixed") of H = ᴬH_B (Eqs. 1.1.39–1.1.41).
 
-    ``convert_velocity(v, H, a, b) @ convert_wrench(f, H, a, b) == v @ f`` (power invariance).
+    ``convert_velocity(H, v, a, b) @ convert_wrench(H, f, a, b) == v @ f`` (power invariance).
     Peer: ``SE3.act(pin.Force(f))``.
 
     >>> H = transform(np.eye(3), [1.0, 0.0, 0.0])
-    >>> convert_wrench([0.0, 1.0, 0.0, 0.0, 0.0, 0.0], H, from_="mixed", to="right")
+    >>> convert_wrench(H, [0.0, 1.0, 0.0, 0.0, 0.0, 0.0], from_="mixed", to="right")
     array([0., 1., 0., 0., 0., 1.])
     """
     f = as_array(f, (6,), "f")

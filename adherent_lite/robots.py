@@ -4,7 +4,7 @@
 order used throughout the book, named joint groups, joint limits, the total mass, the rectangular
 sole patches used for contact reasoning (thesis §5.3.1) and a PyBullet-ready copy of the URDF.
 
-Joint order (DESIGN §3): ``joint_names`` is pinocchio's depth-first order of iCubGazeboV2_7, which is
+Joint order (``docs/architecture.md`` §3): ``joint_names`` is pinocchio's depth-first order of iCubGazeboV2_7, which is
 also the ADHERENT order: left leg (6), right leg (6), torso (3), left arm (7), neck (3), right arm (7).
 
 >>> robot = icub()
@@ -28,7 +28,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from adherent_lite import checks, rigid
+from adherent_lite import checks
 from adherent_lite.budget import cache_dir
 from adherent_lite.urdf import pybullet_ready_urdf
 
@@ -191,15 +191,18 @@ class ICub:
         return pinocchio_configuration(H_base, self.check_joints(s))
 
     def v_pin(self, nu_mixed, H_base) -> np.ndarray:
-        """pinocchio velocity (38,) from the mixed system velocity of Eq. (1.2.16).
+        """Deprecated: ``adherent_lite.kinematics.pinocchio_velocity(H_base, nu)`` (pose first, the rule of
+        ``docs/architecture.md`` §3), or ``Kinematics.update(H_base, s, nu)`` and its queries.
 
-        pinocchio's free-flyer velocity is the left-trivialized (body) base twist
-        [ᴮv_{I,B}; ᴮω_{I,B}] of Eq. (1.2.15); the mixed one has ᴵȯ_B and ᴵω_{I,B}.
+        Kept, with its old argument order, only until ``envs/push_recovery.py`` moves to ``sim``.
         """
-        H_base = rigid.as_transform(H_base, "H_base")
-        nu = checks.as_array(nu_mixed, (6 + self.n_joints,), "nu_mixed")
-        R = H_base[:3, :3]
-        return np.concatenate([R.T @ nu[:3], R.T @ nu[3:6], nu[6:]])
+        import warnings
+
+        from adherent_lite.kinematics import pinocchio_velocity
+
+        warnings.warn("ICub.v_pin(nu, H) is deprecated; use kinematics.pinocchio_velocity(H, nu)",
+                      DeprecationWarning, stacklevel=2)
+        return pinocchio_velocity(H_base, checks.as_array(nu_mixed, (6 + self.n_joints,), "nu_mixed"))
 
     # --- feet --------------------------------------------------------------------------------
     def _measure_sole(self, foot: str) -> FootRectangle:
@@ -236,7 +239,7 @@ class ICub:
 
     # --- files -------------------------------------------------------------------------------
     def pybullet_urdf(self) -> str:
-        """Path of a PyBullet-ready URDF (DESIGN §4), written once to the cache directory.
+        """Path of a PyBullet-ready URDF (``docs/architecture.md`` §4), written once to the cache directory.
 
         See :mod:`adherent_lite.urdf`: frame links get explicit zero inertias (PyBullet would give
         them 1 kg each) and fixed joints are lumped with the parallel-axis theorem (PyBullet's own

@@ -1,6 +1,6 @@
 """URDF text processing for PyBullet: explicit zero inertias and a correct lumping of fixed joints.
 
-Two PyBullet pitfalls with the iCub v2.7 URDF (DESIGN §4):
+Two PyBullet pitfalls with the iCub v2.7 URDF (``docs/architecture.md`` §4):
 
 1. PyPI's PyBullet gives every link without ``<inertial>`` a mass of 1 kg; iCubGazeboV2_7 has 175
    such frame links, so a naive load weighs ~208 kg. :func:`sanitize_urdf_for_pybullet` writes

@@ -1,4 +1,4 @@
-"""budget() / data_path() (DESIGN §5)."""
+"""budget() / data_path() (docs/architecture.md §5)."""
 
 import os
 import subprocess
@@ -47,7 +47,7 @@ def test_data_path_independent_of_cwd(tmp_path, monkeypatch):
 
 
 def test_import_is_light():
-    """Importing the package must not pull pinocchio, pybullet or torch (DESIGN §2)."""
+    """Importing the package must not pull pinocchio, pybullet or torch (docs/architecture.md §2)."""
     code = ("import sys, adherent_lite; heavy = {'pinocchio', 'pybullet', 'torch', 'cvxpy'} & set(sys.modules); "
             "print(','.join(sorted(heavy)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,

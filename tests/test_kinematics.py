@@ -70,6 +70,7 @@ def test_queries_match_raw_pinocchio(robot, kin, states):
             np.testing.assert_allclose(kin.jacobian(f), J_lwa @ T, atol=TOL)
             np.testing.assert_allclose(kin.jacobian(f, "left"), pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL), atol=TOL)
             np.testing.assert_allclose(kin.frame_velocity(f), J_lwa @ T @ nu, atol=TOL)
+        np.testing.assert_allclose(kin.angular_jacobians(FRAMES), [kin.jacobian(f)[3:] for f in FRAMES], atol=TOL)
         np.testing.assert_allclose(kin.frame_poses(FRAMES[:2]), [kin.frame_pose(f) for f in FRAMES[:2]], atol=0)
         np.testing.assert_allclose(kin.com(), pin.centerOfMass(model, data, q), atol=TOL)
         np.testing.assert_allclose(kin.com_jacobian(), pin.jacobianCenterOfMass(model, data, q) @ T, atol=TOL)
@@ -134,6 +135,20 @@ def test_update_invalidates_caches_and_copies_inputs(kin, states):
     out = kin.centroidal_momentum_matrix()
     out[:] = 0.0
     assert np.any(kin.centroidal_momentum_matrix() != 0.0)  # callers get fresh arrays
+
+
+def test_update_joints_keeps_the_base(robot, kin, states):
+    (H, s0, nu), (_, s1, _) = states[:2]
+    expected = Kinematics.from_robot(robot).update(H, s1)
+    kin.update(H, s0, nu).update_joints(s1)
+    assert kin.nu is None
+    np.testing.assert_allclose(kin.frame_pose("r_hand"), expected.frame_pose("r_hand"), atol=1e-12)
+    np.testing.assert_allclose(kin.jacobian("r_hand"), expected.jacobian("r_hand"), atol=1e-12)
+    np.testing.assert_allclose(kin.centroidal_momentum_matrix(), expected.centroidal_momentum_matrix(), atol=1e-12)
+    with pytest.raises(ValueError, match=r"s must have shape \(32,\)"):
+        kin.update_joints(s1[:3])
+    with pytest.raises(RuntimeError, match="before"):
+        Kinematics.from_robot(robot).update_joints(s1)
 
 
 def test_pinocchio_conversions(robot, states):

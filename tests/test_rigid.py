@@ -231,7 +231,7 @@ def test_power_invariance_and_transpose_erratum(seed):
     for a in REPS:
         for b in REPS:
             assert np.isclose(
-                rigid.convert_velocity(v, H, a, b) @ rigid.convert_wrench(f, H, a, b), v @ f, atol=1e-12
+                rigid.convert_velocity(H, v, a, b) @ rigid.convert_wrench(H, f, a, b), v @ f, atol=1e-12
             )
 
 
@@ -244,12 +244,12 @@ def test_representation_conversions_against_pinocchio(seed):
     R, p = random_rotation(rng), rng.normal(size=3)
     H, M, Mm = rigid.transform(R, p), pin.SE3(R, p), pin.SE3(R, np.zeros(3))
     v, f = rng.normal(size=6), rng.normal(size=6)
-    assert_close(rigid.convert_velocity(v, H, "left", "right"), M.act(pin.Motion(v)).vector, atol=1e-13)
-    assert_close(rigid.convert_velocity(v, H, "left", "mixed"), Mm.act(pin.Motion(v)).vector, atol=1e-13)
-    assert_close(rigid.convert_wrench(f, H, "left", "right"), M.act(pin.Force(f)).vector, atol=1e-13)
-    assert_close(rigid.convert_wrench(f, H, "left", "mixed"), Mm.act(pin.Force(f)).vector, atol=1e-13)
+    assert_close(rigid.convert_velocity(H, v, "left", "right"), M.act(pin.Motion(v)).vector, atol=1e-13)
+    assert_close(rigid.convert_velocity(H, v, "left", "mixed"), Mm.act(pin.Motion(v)).vector, atol=1e-13)
+    assert_close(rigid.convert_wrench(H, f, "left", "right"), M.act(pin.Force(f)).vector, atol=1e-13)
+    assert_close(rigid.convert_wrench(H, f, "left", "mixed"), Mm.act(pin.Force(f)).vector, atol=1e-13)
     # Eq. (1.1.41): the mixed wrench is blockdiag(R, R) times the body wrench
-    assert_close(rigid.convert_wrench(f, H, "left", "mixed"), np.r_[R @ f[:3], R @ f[3:]], atol=1e-14)
+    assert_close(rigid.convert_wrench(H, f, "left", "mixed"), np.r_[R @ f[:3], R @ f[3:]], atol=1e-14)
     # Eq. (1.1.26) in matrix form: mixed -> right adds o x omega to the linear part
     T = rigid.velocity_representation_transform(H, "mixed", "right")
     assert_close(T, np.block([[np.eye(3), pin.skew(p)], [np.zeros((3, 3)), np.eye(3)]]), atol=0)
@@ -262,8 +262,8 @@ def test_representation_conversions_against_pinocchio(seed):
             assert_close(rigid.wrench_representation_transform(H, a, b), np.linalg.inv(Tab).T, atol=1e-12)
             for c in REPS:  # transitivity
                 assert_close(
-                    rigid.convert_velocity(rigid.convert_velocity(v, H, a, b), H, b, c),
-                    rigid.convert_velocity(v, H, a, c),
+                    rigid.convert_velocity(H, rigid.convert_velocity(H, v, a, b), b, c),
+                    rigid.convert_velocity(H, v, a, c),
                     atol=1e-12,
                 )
 
@@ -333,7 +333,7 @@ def test_trivializations_against_finite_differences(t):
     for name, v in {"left": v_left, "right": v_right, "mixed": v_mixed}.items():
         assert_close(rigid.transform_derivative(H, v, name), H_dot, atol=1e-9)
         for other, w in {"left": v_left, "right": v_right, "mixed": v_mixed}.items():
-            assert_close(rigid.convert_velocity(v, H, name, other), w, atol=1e-9)
+            assert_close(rigid.convert_velocity(H, v, name, other), w, atol=1e-9)
 
 
 @pytest.mark.parametrize("seed", range(10))
@@ -412,11 +412,11 @@ NAN33 = np.full((3, 3), np.nan)
         (rigid.vee, (np.ones((3, 3)),), "skew-symmetric"),
         (rigid.vee, (np.ones((4, 4)),), "last row is zero"),
         (rigid.vee, (np.zeros((2, 2)),), "3x3 or 4x4"),
-        (rigid.convert_velocity, (np.ones(6), GOOD_H, "body", "mixed"), r"from_ must be one of 'left' \(body\)"),
-        (rigid.convert_velocity, (np.ones(6), GOOD_H, "left", None), "to must be one of"),
-        (rigid.convert_velocity, (np.ones(5), GOOD_H, "left", "right"), r"v must have shape \(6,\)"),
-        (rigid.convert_wrench, (np.ones(6), GOOD_H, "left", "world"), "to must be one of"),
-        (rigid.convert_wrench, ([np.nan] * 6, GOOD_H, "left", "right"), "f must be finite"),
+        (rigid.convert_velocity, (GOOD_H, np.ones(6), "body", "mixed"), r"from_ must be one of 'left' \(body\)"),
+        (rigid.convert_velocity, (GOOD_H, np.ones(6), "left", None), "to must be one of"),
+        (rigid.convert_velocity, (GOOD_H, np.ones(5), "left", "right"), r"v must have shape \(6,\)"),
+        (rigid.convert_wrench, (GOOD_H, np.ones(6), "left", "world"), "to must be one of"),
+        (rigid.convert_wrench, (GOOD_H, [np.nan] * 6, "left", "right"), "f must be finite"),
         (rigid.velocity_representation_transform, (np.diag([-1.0, -1.0, -1.0, 1.0]), "left", "right"), "rotation"),
         (rigid.transform_derivative, (GOOD_H, np.ones(6), "inertial"), "representation must be one of"),
         (rigid.transform_derivative, (GOOD_H, np.ones(3), "left"), r"v must have shape \(6,\)"),

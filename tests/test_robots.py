@@ -6,6 +6,7 @@ import pybullet as p
 import pytest
 
 from adherent_lite import rigid
+from adherent_lite.kinematics import pinocchio_velocity
 from adherent_lite.robots import icub
 from adherent_lite.urdf import sanitize_urdf_for_pybullet
 
@@ -180,7 +181,7 @@ def test_pybullet_model_has_the_32_joints(robot):
     assert sorted(names) == sorted(robot.joint_names) and len(names) == 32
 
 
-def test_q_pin_and_v_pin_follow_our_conventions(robot):
+def test_pinocchio_configuration_and_velocity_follow_our_conventions(robot):
     rng = np.random.default_rng(1)
     data = robot.new_data()
     base = robot.frame_id("root_link")
@@ -188,7 +189,7 @@ def test_q_pin_and_v_pin_follow_our_conventions(robot):
         H = pin.exp6(rng.normal(size=6)).homogeneous
         s = robot.random_joints(rng)
         nu = rng.normal(size=38)
-        q, v = robot.q_pin(H, s), robot.v_pin(nu, H)
+        q, v = robot.q_pin(H, s), pinocchio_velocity(H, nu)
         pin.forwardKinematics(robot.model, data, q, v)
         pin.updateFramePlacements(robot.model, data)
         np.testing.assert_allclose(data.oMf[base].homogeneous, H, atol=1e-12)
@@ -199,4 +200,6 @@ def test_q_pin_and_v_pin_follow_our_conventions(robot):
     with pytest.raises(ValueError, match="rotation matrix"):
         robot.q_pin(np.diag([1.0, 1.0, -1.0, 1.0]), np.zeros(32))
     with pytest.raises(ValueError, match="finite"):
-        robot.v_pin(np.full(38, np.nan), np.eye(4))
+        pinocchio_velocity(np.eye(4), np.full(38, np.nan))
+    with pytest.warns(DeprecationWarning, match="pinocchio_velocity"):
+        np.testing.assert_allclose(robot.v_pin(nu, H), pinocchio_velocity(H, nu), atol=0)

@@ -179,20 +179,14 @@ def facing_directions(base_rotations, chest_rotations) -> np.ndarray:
 
 def chest_rotations(base_poses, joint_positions, robot=None) -> np.ndarray:
     """(N, 3, 3) world orientation ᴵR_T = ᴵR_B ᴮR_T(s) of ``chest`` by forward kinematics (Eq. 1.2.18)."""
-    import pinocchio as pin
-
+    from adherent_lite.kinematics import Kinematics
     from adherent_lite.robots import icub
 
     robot = robot or icub()
     H = np.asarray(base_poses, dtype=float)
     S = np.asarray(joint_positions, dtype=float)
-    data, fid = robot.new_data(), robot.frame_id("chest")
-    q = robot.q_pin(np.eye(4), np.zeros(robot.n_joints))
-    B_R_T = np.empty((S.shape[0], 3, 3))
-    for k, s in enumerate(S):
-        q[7:] = s
-        pin.forwardKinematics(robot.model, data, q)
-        B_R_T[k] = pin.updateFramePlacement(robot.model, data, fid).rotation
+    kin = Kinematics.from_robot(robot)
+    B_R_T = np.array([kin.update(np.eye(4), s).frame_pose("chest")[:3, :3] for s in S]).reshape(-1, 3, 3)
     return H[:, :3, :3] @ B_R_T
 
 

@@ -105,7 +105,7 @@ class TrajectoryGenerator:
             initial_joints = stored if stored is not None else model.y_mean[LAYOUT.y["s"]].numpy()
         s0 = as_array(initial_joints, (self.robot.n_joints,), "initial_joints")
         self._base = FeasibleBase(self.robot)
-        self._chest = self.robot.frame_id("chest")
+        self._chest = self.robot.check_frame("chest")
         self._dt = 1.0 / FPS
         # face +x exactly: undo the yaw the posture gives the facing direction
         self._yaw = 0.0
@@ -133,12 +133,10 @@ class TrajectoryGenerator:
     def _facing(self, R_base, s=None) -> np.ndarray:
         """World facing direction of base orientation R_base and joints s (§5.4.1); s=None reuses
         the forward kinematics the feasible base has just computed at (R_base, joints)."""
-        import pinocchio as pin
-
-        kin = self._base.kinematics
+        sole = self._base.kinematics
         if s is not None:
-            kin.relative_vertices(R_base, s)  # forward kinematics at (R_base, s)
-        R_chest = pin.updateFramePlacement(kin.model, kin.data, self._chest).rotation
+            sole.relative_vertices(R_base, s)  # forward kinematics at s, base at the identity
+        R_chest = R_base @ sole.kinematics.frame_pose(self._chest)[:3, :3]
         return facing_directions(R_base, R_chest)
 
     # -- the loop ------------------------------------------------------------------------------------

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from adherent_lite import checks, rigid
+from adherent_lite.kinematics import Kinematics
 
 FEET = ("left", "right")
 
@@ -54,32 +55,23 @@ def sole_vertices(robot) -> np.ndarray:
 
 
 class SoleKinematics:
-    """World positions of the 8 sole vertices relative to the base origin (pinocchio forward kinematics).
+    """World positions of the 8 sole vertices relative to the base origin, by forward kinematics.
 
-    One ``pin.forwardKinematics`` and two frame placements per configuration, with no input
-    validation: retargeting calls it once per frame, where the validated
-    :meth:`adherent_lite.kinematics.PinocchioKinematics.forward_kinematics` (which the tests use as
-    the oracle) would cost ~20× more.
+    ``kinematics`` (:class:`adherent_lite.kinematics.Kinematics`) keeps the base at the identity and
+    holds the joints of the last call: its frame poses are relative to the base (ᴮH_F); vertices are
+    turned into world axes with the base orientation (ᴵp − ᴵp_B = ᴵR_B ᴮp).
     """
 
     def __init__(self, robot):
-        import pinocchio as pin
-
-        self._pin, self.model, self.data = pin, robot.model, robot.new_data()
-        self.frame_ids = [robot.frame_id(robot.sole_rectangle(foot).frame) for foot in FEET]
+        self.kinematics = Kinematics.from_robot(robot).update(np.eye(4), robot.neutral_joints())
+        self.frames = tuple(robot.sole_rectangle(foot).frame for foot in FEET)
         self.corners = sole_vertices(robot)
-        self._q = np.zeros(self.model.nq)
 
     def relative_vertices(self, R_base, s) -> np.ndarray:
         """(8, 3) vertex positions minus the base position, world axes, for base orientation R_base."""
-        self._q[3:7] = self._pin.Quaternion(np.asarray(R_base)).coeffs()
-        self._q[7:] = s
-        self._pin.forwardKinematics(self.model, self.data, self._q)
-        out = []
-        for fid, corners in zip(self.frame_ids, self.corners):
-            M = self._pin.updateFramePlacement(self.model, self.data, fid)
-            out.append(corners @ M.rotation.T + M.translation)
-        return np.concatenate(out)
+        H = self.kinematics.update_joints(s).frame_poses(self.frames)
+        relative = np.concatenate([corners @ H_F[:3, :3].T + H_F[:3, 3] for H_F, corners in zip(H, self.corners)])
+        return relative @ np.asarray(R_base).T
 
 
 def _check_inputs(robot, base_rotations, joint_positions) -> tuple[np.ndarray, np.ndarray]:

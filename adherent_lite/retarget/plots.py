@@ -15,8 +15,8 @@ def plot_correspondences(motion, robot, frame: int = 0, s=None):
     Returns the matplotlib figure.
     """
     import matplotlib.pyplot as plt
-    import pinocchio as pin
 
+    from adherent_lite.kinematics import Kinematics
     from adherent_lite.viz import plot_robot_skeleton
 
     fig = plt.figure(figsize=(11, 6))
@@ -30,11 +30,9 @@ def plot_correspondences(motion, robot, frame: int = 0, s=None):
     H[2, 3] = 0.63
     s = robot.neutral_joints() if s is None else robot.check_joints(s)
     plot_robot_skeleton(ax_r, robot, H, s, color="0.3")
-    data = robot.new_data()
-    pin.framesForwardKinematics(robot.model, data, robot.q_pin(H, s))
-    for i, seg in enumerate(WBGR_SEGMENTS, start=1):
-        M = data.oMf[robot.frame_id(CORRESPONDENCES[seg])]
-        draw_triad(ax_r, M.translation, M.rotation, length=0.05, label=str(i))
+    poses = Kinematics.from_robot(robot).update(H, s).frame_poses([CORRESPONDENCES[seg] for seg in WBGR_SEGMENTS])
+    for i, H_link in enumerate(poses, start=1):
+        draw_triad(ax_r, H_link[:3, 3], H_link[:3, :3], length=0.05, label=str(i))
     ax_r.set_title("iCub v2.7 (N-pose, base turned by π)")
     for ax in (ax_h, ax_r):
         ax.view_init(elev=10, azim=-60)

@@ -1,6 +1,6 @@
 """Whole-Body Geometric Retargeting (thesis §5.1.1, Eq. 5.1.1, Fig. 5.1).
 
-WBGR pairs m = 13 human segments with robot links (:data:`CORRESPONDENCES`, DESIGN §7) and
+WBGR pairs m = 13 human segments with robot links (:data:`CORRESPONDENCES`, ``docs/architecture.md`` §7) and
 accounts for how the frames of each pair differ by a constant rotation ᴴR_R^i, found by placing
 human and robot in the same reference posture (the N-pose: standing, arms down, facing +x):
 
@@ -25,10 +25,14 @@ Like the original ADHERENT pipeline, the foot targets keep only their yaw (robot
 the ground) and the head target takes roll and pitch from the T8 target (``flat_feet``,
 ``straight_head``).
 
-Why pinocchio directly rather than :class:`adherent_lite.kinematics.PinocchioKinematics`: one IK
-step needs the orientations and Jacobians of 12 links; ``pin.computeJointJacobians`` gives all of
-them in one pass, whereas 12 calls of ``PinocchioKinematics.jacobian`` would redo the kinematics 12
-times (the IK would run ~10× slower than the 600 frames/s target).
+Kinematics go through the fast path :class:`adherent_lite.kinematics.Kinematics`: one
+``update_joints`` per Gauss–Newton step, then the 12 link orientations (``frame_poses``) and the
+angular rows of their Jacobians (``angular_jacobians``), both read from the same pinocchio pass. The
+IK works in base axes, with the kinematics' base at the identity: targets ᴮR = ᴵR_Bᵀ ᴵR_target give
+errors ᴵR_Bᵀ e_i and Jacobian rows ᴵR_Bᵀ J_i, so each 3-row block of the least-squares problem is
+turned by the same rotation and the QP, hence its solution, is unchanged.
+The orientation errors use pinocchio's ``log3``, the peer of :func:`adherent_lite.rigid.log_so3`
+(which validates its input and is written to be read: 50× slower, too slow for this inner loop).
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from adherent_lite import checks, rigid
+from adherent_lite.kinematics import Kinematics
 from adherent_lite.mocap.skeleton import WBGR_SEGMENTS, reference_orientations, require_segment_map
 
 CORRESPONDENCES = {
@@ -51,7 +56,7 @@ CORRESPONDENCES = {
 TARGET_SEGMENTS = WBGR_SEGMENTS[1:]
 TARGET_LINKS = tuple(CORRESPONDENCES[s] for s in TARGET_SEGMENTS)
 ROBOT_REFERENCE_BASE_YAW = np.pi
-"""iCub's base frame has its x axis pointing backward (the frontal axis is −x, DESIGN §7): in the
+"""iCub's base frame has its x axis pointing backward (the frontal axis is −x, ``docs/architecture.md`` §7): in the
 reference posture the base is turned by π about z so that the robot faces +x like the human."""
 SOLVERS = ("osqp", "cvxpy", "bvls")
 
@@ -80,19 +85,15 @@ class Calibration:
         """ᴴR_R^i = (ᴵR_H^i,ref)ᵀ ᴵR_R^i,ref with the robot at ``s_ref`` (default: the N-pose, zeros)
         and its base turned by ``base_yaw`` (both facing +x). ``human_reference`` maps each of the 13
         WBGR segments to its world orientation in the same posture."""
-        import pinocchio as pin
-
         missing = [s for s in WBGR_SEGMENTS if s not in human_reference]
         if missing:
             raise ValueError(f"human_reference lacks the WBGR segments {missing}")
         s_ref = robot_reference_joints(robot) if s_ref is None else robot.check_joints(s_ref, "s_ref")
         H = rigid.transform(rigid.axis_rotation("z", checks.as_scalar(base_yaw, "base_yaw")), np.zeros(3))
-        data = robot.new_data()
-        pin.framesForwardKinematics(robot.model, data, robot.q_pin(H, s_ref))
         human = np.array([rigid.as_rotation(human_reference[s], f"human_reference[{s!r}]", tol=1e-5)
                           for s in WBGR_SEGMENTS])
         links = tuple(CORRESPONDENCES[s] for s in WBGR_SEGMENTS)
-        robot_R = np.array([data.oMf[robot.frame_id(link)].rotation for link in links])
+        robot_R = Kinematics.from_robot(robot).update(H, s_ref).frame_poses(links)[:, :3, :3]
         return cls(WBGR_SEGMENTS, links, np.swapaxes(human, 1, 2) @ robot_R, human)
 
     @classmethod
@@ -182,56 +183,37 @@ class OrientationIK:
         self.weights, self.damping = w, damping
         self.qp_calls = 0
         self.max_iterations, self.tolerance = max_iterations, tolerance
-        self._pin, self.model, self.data = pin, robot.model, robot.new_data()
-        frames = [self.model.frames[robot.frame_id(link)] for link in self.links]
-        self._joint_ids = [f.parentJoint for f in frames]
-        self._placements = np.array([f.placement.rotation for f in frames])
-        # references into data.oMi stay valid and are updated in place by forwardKinematics
-        self._oMi = [self.data.oMi[j] for j in self._joint_ids]
-        n = robot.n_joints
-        # columns of s that move each link (its support in the kinematic tree)
-        self._masks = np.zeros((len(self.links), n))
-        for i, jid in enumerate(self._joint_ids):
-            for k in self.model.supports[jid]:
-                if k >= 2:  # skip universe and the free flyer
-                    self._masks[i, self.model.joints[k].idx_v - 6] = 1.0
+        self._log3 = pin.log3
+        self._kinematics = Kinematics.from_robot(robot)
+        self._kinematics.update(np.eye(4), robot.neutral_joints())  # base at the identity (module doc)
         self._sqrt_w = np.sqrt(w)
         self.lower, self.upper = robot.lower_limits.copy(), robot.upper_limits.copy()
-        self._q = np.zeros(self.model.nq)
         self._backend = None
 
     # --- kinematics --------------------------------------------------------------------------------
     def link_rotations(self, R_base, s) -> np.ndarray:
         """(n_links, 3, 3) world orientations of the target links at (R_base, s)."""
-        self._set_q(R_base, s)
-        self._pin.forwardKinematics(self.model, self.data, self._q)
-        return self._rotations()
+        return np.asarray(R_base) @ self._base_rotations(s)
 
-    def _set_q(self, R_base, s) -> None:
-        self._q[3:7] = self._pin.Quaternion(R_base).coeffs()
-        self._q[7:] = s
-
-    def _rotations(self) -> np.ndarray:
-        return np.array([M.rotation for M in self._oMi]) @ self._placements
+    def _base_rotations(self, s) -> np.ndarray:
+        return self._kinematics.update_joints(s).frame_poses(self.links)[:, :3, :3]
 
     def errors(self, R_base, s, targets) -> np.ndarray:
         """(n_links, 3) world-frame orientation errors log(R_target R(s)ᵀ)."""
         R = self.link_rotations(R_base, s)
-        return np.array([self._pin.log3(Rt @ Ri.T) for Rt, Ri in zip(targets, R)])
+        return np.array([self._log3(E_i) for E_i in np.asarray(targets) @ np.swapaxes(R, 1, 2)])
 
-    def _linearize(self, R_base, s, targets_joint) -> tuple[np.ndarray, np.ndarray]:
-        """Weighted stacked A (3m, n) and b (3m,) with J_i Δ ≈ e_i.
+    def _errors(self, targets_base) -> np.ndarray:
+        """Base-axes errors log(ᴮR_target ᴮR_iᵀ) at the joints of the last ``update_joints``."""
+        E = targets_base @ np.swapaxes(self._kinematics.frame_poses(self.links)[:, :3, :3], 1, 2)
+        return np.array([self._log3(E_i) for E_i in E])
 
-        ``targets_joint`` are the targets moved to the parent-joint frames, R_target P_iᵀ, so that
-        e_i = log(R_target R_iᵀ) = log(R_target P_iᵀ ᴵR_jointᵀ) needs no product with P_i.
-        """
-        self._set_q(R_base, s)
-        self._pin.computeJointJacobians(self.model, self.data, self._q)  # also runs forward kinematics
-        log3 = self._pin.log3
-        e = np.array([log3(Rt @ M.rotation.T) for Rt, M in zip(targets_joint, self._oMi)])
-        J_ang = self.data.J[3:6, 6:]  # world-frame joint axes (angular rows of the mixed/world Jacobian)
-        A = (J_ang[None, :, :] * self._masks[:, None, :]) * self._sqrt_w[:, None, None]
-        return A.reshape(-1, J_ang.shape[1]), (e * self._sqrt_w[:, None]).ravel()
+    def _linearize(self, targets_base) -> tuple[np.ndarray, np.ndarray]:
+        """Weighted stacked A (3m, n) and b (3m,) with J_i Δ ≈ e_i at the joints of the last update, in
+        base axes: J_i are the joint columns of the angular rows of link i's Jacobian (Eq. 1.2.24)."""
+        e = self._errors(targets_base)
+        J = self._kinematics.angular_jacobians(self.links)[:, :, 6:] * self._sqrt_w[:, None, None]
+        return J.reshape(-1, J.shape[2]), (e * self._sqrt_w[:, None]).ravel()
 
     # --- the QP --------------------------------------------------------------------------------------
     def qp_step(self, A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -250,16 +232,18 @@ class OrientationIK:
         n = len(self.links)
         targets = checks.as_array(targets, (n, 3, 3), "targets", what=f"finite with shape ({n}, 3, 3)")
         R_base = rigid.as_rotation(R_base, "R_base", tol=1e-5)
+        targets_base = R_base.T @ targets
         s = np.clip(self.robot.check_joints(s0, "s0"), self.lower, self.upper)
-        targets_joint = targets @ np.swapaxes(self._placements, 1, 2)
+        self._kinematics.update_joints(s)
         it = 0
         for it in range(1, self.max_iterations + 1):
-            A, b = self._linearize(R_base, s, targets_joint)
+            A, b = self._linearize(targets_base)
             delta = self.qp_step(A, b, self.lower - s, self.upper - s)
             s = np.clip(s + delta, self.lower, self.upper)
+            self._kinematics.update_joints(s)
             if np.max(np.abs(delta)) < self.tolerance:
                 break
-        err = np.linalg.norm(self.errors(R_base, s, targets), axis=1)
+        err = np.linalg.norm(self._errors(targets_base), axis=1)
         return s, err, it
 
 
@@ -275,6 +259,7 @@ class _OSQPBackend:
         rows, cols = np.triu_indices(n)
         order = np.lexsort((rows, cols))  # CSC order: by column, then row
         self._rows, self._cols = rows[order], cols[order]
+        self._flat = self._rows * n + self._cols  # where the CSC values sit in H.ravel()
         P = sp.csc_matrix((np.ones(rows.size), (self._rows, self._cols)), shape=(n, n))
         self.solver = osqp.OSQP()
         self.solver.setup(P=P, q=np.zeros(n), A=sp.identity(n, format="csc"), l=-np.ones(n), u=np.ones(n),
@@ -284,7 +269,7 @@ class _OSQPBackend:
     def solve(self, A, b, lo, hi):
         H = A.T @ A
         H[np.diag_indices(self.n)] += self.damping
-        self.solver.update(Px=H[self._rows, self._cols], q=-(A.T @ b), l=lo, u=hi)
+        self.solver.update(Px=H.ravel().take(self._flat), q=-(A.T @ b), l=lo, u=hi)
         res = self.solver.solve(raise_error=False)
         if res.x is None or not np.all(np.isfinite(res.x)):
             raise RuntimeError(f"OSQP failed: {res.info.status}")
@@ -337,8 +322,6 @@ def human_motion_from_robot(robot, t, base_poses, joint_positions, height: float
     ``joint_positions`` (except the wrist pitch/yaw, which no target observes). Used by the tests and
     the book to check the IK against ground truth.
     """
-    import pinocchio as pin
-
     from adherent_lite.mocap.motion import HumanMotion, chain_positions
     from adherent_lite.mocap.skeleton import SEGMENT_MAPS, SyntheticSkeleton
 
@@ -351,12 +334,9 @@ def human_motion_from_robot(robot, t, base_poses, joint_positions, height: float
                          f"got {H.shape} and {S.shape}")
     reference = {seg: np.eye(3) for seg in WBGR_SEGMENTS}
     calibration = Calibration.from_reference(reference, robot)
-    data = robot.new_data()
-    fids = [robot.frame_id(CORRESPONDENCES[seg]) for seg in WBGR_SEGMENTS]
-    R_seg = np.zeros((N, len(WBGR_SEGMENTS), 3, 3))
-    for k in range(N):
-        pin.framesForwardKinematics(robot.model, data, robot.q_pin(H[k], S[k]))
-        R_seg[k] = np.array([data.oMf[f].rotation for f in fids])
+    kin = Kinematics.from_robot(robot)
+    links = [CORRESPONDENCES[seg] for seg in WBGR_SEGMENTS]
+    R_seg = np.array([kin.update(H[k], S[k]).frame_poses(links)[:, :3, :3] for k in range(N)])
     R_seg = R_seg @ np.swapaxes(calibration.rotations, 1, 2)[None]
     R = np.zeros((N, len(sk.names), 3, 3))
     for j, name in enumerate(sk.names):

@@ -1,4 +1,4 @@
-"""Meshcat scenes as self-contained static HTML, with no server (DESIGN §5).
+"""Meshcat scenes as self-contained static HTML, with no server (``docs/architecture.md`` §5).
 
 meshcat's own ``Visualizer.static_html`` asks a running ZMQ server for the scene. Notebooks run
 headless in CI, so :class:`StaticScene` records the same drawing commands meshcat would send
@@ -132,11 +132,13 @@ class _RobotGeometry:
     def __init__(self, robot):
         import pinocchio as pin
 
+        from adherent_lite.kinematics import Kinematics
+
         self.robot = robot
         self.model = pin.buildGeomFromUrdf(robot.model, robot.urdf_path, pin.GeometryType.VISUAL,
                                            package_dirs=[robot.package_dir])
         self._geom_data = self.model.createData()
-        self._data = robot.new_data()
+        self._kinematics = Kinematics.from_robot(robot)
 
     def names(self, prefix: str) -> list[str]:
         return [f"{prefix}/{obj.name}" for obj in self.model.geometryObjects]
@@ -155,8 +157,8 @@ class _RobotGeometry:
     def poses(self, H_base, s) -> list[np.ndarray]:
         import pinocchio as pin
 
-        pin.forwardKinematics(self.robot.model, self._data, self.robot.q_pin(H_base, s))
-        pin.updateGeometryPlacements(self.robot.model, self._data, self.model, self._geom_data)
+        kin = self._kinematics.update(H_base, s)  # joint placements; the meshes follow their joints
+        pin.updateGeometryPlacements(self.robot.model, kin.data, self.model, self._geom_data)
         return [self._geom_data.oMg[i].homogeneous for i in range(self.model.ngeoms)]
 
 
