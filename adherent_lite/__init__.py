@@ -1,5 +1,7 @@
 """adherent_lite: a runnable textbook of learning-based humanoid locomotion on iCub v2.7.
 
+The book starts at ``book/00_preface.ipynb``; the library's map is ``docs/architecture.md``.
+
 The package mirrors P. M. Viceconte, "Learning-based methods for planning and control of
 humanoid robots" (Sapienza, 2023): one module per thesis section, each checked against an
 independent library (pinocchio, torch, PyBullet, ...).

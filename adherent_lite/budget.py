@@ -1,5 +1,7 @@
 """Run sizes (default vs full mode) and the location of shipped data files (``docs/architecture.md`` §5).
 
+Taught in ``book/00_preface.ipynb``.
+
 Notebooks write their size knobs where the reader sees them::
 
     n_steps = budget(default=20_000, full=20_000_000)

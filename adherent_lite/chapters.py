@@ -1,4 +1,7 @@
-"""The chapter map of the book: notebook ↔ thesis section (used by the README, the preface and the CLI)."""
+"""The chapter map of the book: notebook ↔ thesis section (used by the README, the preface and the CLI).
+
+Taught in ``book/00_preface.ipynb``.
+"""
 
 from __future__ import annotations
 
@@ -17,7 +20,7 @@ class Chapter:
 CHAPTERS = (
     Chapter("00_preface.ipynb", "—", "Preface: how to run the book, notation, iCub v2.7", "robots, viz"),
     Chapter("01_rigid_bodies.ipynb", "§1.1", "Rigid-body transforms, twists, adjoints, wrenches", "rigid"),
-    Chapter("02_multibody.ipynb", "§1.2", "Multibody kinematics and centroidal dynamics of iCub", "multibody"),
+    Chapter("02_multibody.ipynb", "§1.2", "Multibody kinematics and centroidal dynamics of iCub", "multibody, kinematics"),
     Chapter("03_lip_zmp_dcm.ipynb", "§1.3, §6.1", "LIP, ZMP, DCM; the DCM planner and controllers", "lip, control"),
     Chapter("04_backprop_from_scratch.ipynb", "§2.1", "Backpropagation from scratch", "nn_scratch"),
     Chapter("05_policy_gradients_ppo.ipynb", "§2.2", "RL basics and the PPO derivation", "rl"),

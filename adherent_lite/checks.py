@@ -1,5 +1,7 @@
 """Input validation shared by every module of the package (lowest layer: numpy and the standard library only).
 
+Used by every chapter; no notebook of its own.
+
 Every public function of ``adherent_lite`` checks its arguments and raises a clear error naming the
 argument and what was expected (see docs/architecture.md). The validators below are that
 common vocabulary; modules use them instead of writing their own:

@@ -1,4 +1,7 @@
-"""``adherent-lite`` command line: quick access to the model, the chapter map and scenes."""
+"""``adherent-lite`` command line: quick access to the model, the chapter map and scenes.
+
+Taught in ``book/00_preface.ipynb``.
+"""
 
 from __future__ import annotations
 
@@ -28,8 +31,8 @@ def _chapters(args) -> int:
 
     present = {c.notebook for c in available_chapters()}
     for c in CHAPTERS:
-        mark = "x" if c.notebook in present else " "
-        print(f"[{mark}] {c.notebook:34s} {c.sections:14s} {c.title}")
+        status = "written" if c.notebook in present else "planned"
+        print(f"{status:8s} {c.notebook:34s} {c.sections:14s} {c.title}")
     return 0
 
 
@@ -80,7 +83,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="adherent-lite", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("info", help="summary of the iCub v2.7 model").set_defaults(func=_info)
-    sub.add_parser("chapters", help="the chapter map (x = notebook present)").set_defaults(func=_chapters)
+    sub.add_parser("chapters", help="the chapter map: each chapter written (notebook in book/) or planned").set_defaults(func=_chapters)
     scene = sub.add_parser("scene", help="write a static meshcat HTML scene of iCub")
     scene.add_argument("output", help="output .html path")
     scene.set_defaults(func=_scene)

@@ -1,5 +1,7 @@
 """Simplified models of a walking robot: LIP, ZMP, DCM, eCMP and VRP (thesis §1.3).
 
+Taught in ``book/03_lip_zmp_dcm.ipynb``.
+
 * Linear Inverted Pendulum (§1.3.1): ω from the CoM height, the contact force of the pendulum
   (Eq. 1.3.2, with the corrected vertical sign), the state-space model (Eq. 1.3.6), its exact
   discretization and the closed-form solution of Eq. (1.3.5) for a constant ZMP.

@@ -1,5 +1,7 @@
 """Rigid-body transforms, velocities and forces (thesis §1.1 and the Notation section).
 
+Taught in ``book/01_rigid_bodies.ipynb``.
+
 Conventions (``docs/architecture.md`` §3): ``H`` is a 4×4 homogeneous transform ᴬH_B (frame B seen from frame A),
 ``R`` a rotation ᴬR_B, 6D velocities are ordered ``[linear; angular]`` and wrenches
 ``[force; torque]``.

@@ -1,5 +1,7 @@
 """The iCub v2.7 humanoid (thesis §3.4), loaded from the ``icub-models`` package.
 
+Taught in ``book/00_preface.ipynb``.
+
 `icub()` returns an :class:`ICub` holding the pinocchio model with a free-flyer base, the joint
 order used throughout the book, named joint groups, joint limits, the total mass, the rectangular
 sole patches used for contact reasoning (thesis §5.3.1) and a PyBullet-ready copy of the URDF.

@@ -1,5 +1,7 @@
 """URDF text processing for PyBullet: explicit zero inertias and a correct lumping of fixed joints.
 
+Taught in ``book/00_preface.ipynb``.
+
 Two PyBullet pitfalls with the iCub v2.7 URDF (``docs/architecture.md`` §4):
 
 1. PyPI's PyBullet gives every link without ``<inertial>`` a mass of 1 kg; iCubGazeboV2_7 has 175

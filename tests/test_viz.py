@@ -116,7 +116,13 @@ def test_static_scene_errors_and_display(tmp_path):
 
 def test_cli(capsys, tmp_path):
     assert cli.main(["chapters"]) == 0
-    assert "01_rigid_bodies.ipynb" in capsys.readouterr().out
+    lines = capsys.readouterr().out.splitlines()
+    from adherent_lite.chapters import BOOK_DIR, CHAPTERS
+
+    assert len(lines) == len(CHAPTERS)
+    for chapter, line in zip(CHAPTERS, lines):  # written iff the notebook exists, else planned
+        assert chapter.notebook in line
+        assert line.startswith("written" if (BOOK_DIR / chapter.notebook).exists() else "planned")
     assert cli.main(["info"]) == 0
     assert "33.062 kg" in capsys.readouterr().out
     assert cli.main(["scene", str(tmp_path / "icub.html")]) == 0

@@ -1,6 +1,8 @@
 """Walking control for the LIP and iCub (thesis §6.1): footstep plans, DCM and swing-foot planners,
 and the instantaneous DCM and ZMP-CoM controllers.
 
+Taught in ``book/03_lip_zmp_dcm.ipynb``.
+
 Modules: :mod:`~adherent_lite.control.footsteps` (plan type and support phases),
 :mod:`~adherent_lite.control.dcm_planner` (Eqs. 6.1.1–6.1.3), :mod:`~adherent_lite.control.swing_foot`
 (Eqs. 6.1.4–6.1.6), :mod:`~adherent_lite.control.controllers` (Eqs. 6.1.7–6.1.9),

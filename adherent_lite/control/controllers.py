@@ -1,5 +1,7 @@
 """Instantaneous simplified-model controllers of thesis §6.1.2: the DCM controller and the ZMP-CoM controller.
 
+Taught in ``book/03_lip_zmp_dcm.ipynb``.
+
 Both are small stateful objects: construct with the LIP ω and the control period ``dt``, call
 :meth:`reset` when (re)starting, then :meth:`step` once per control cycle. Gains are scalars (same
 on x and y) or per-axis pairs.

@@ -1,5 +1,7 @@
 """DCM trajectory planner for a footstep plan (thesis §6.1.1, Eqs. 6.1.1–6.1.3; Fig. 6.2).
 
+Taught in ``book/03_lip_zmp_dcm.ipynb``.
+
 Method (Romualdi et al. 2018, extending Englsberger et al. 2014):
 
 1. **Single support, by a backward recursion.** Treat every support transfer as instantaneous, at a

@@ -1,5 +1,7 @@
 """Footstep plans: contacts with activation times, and the support phases they imply (thesis §6.1.1).
 
+Taught in ``book/03_lip_zmp_dcm.ipynb``.
+
 A :class:`Footstep` is one contact of one foot on flat ground: planar position, yaw, and the
 interval [t_on, t_off) during which it is active (t_off = inf for a foot's final contact).
 :func:`contact_schedule` checks a whole plan and splits the time line into alternating

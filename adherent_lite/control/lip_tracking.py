@@ -1,5 +1,7 @@
 """Closed-loop simulation of a LIP robot tracking a DCM plan with the §6.1.2 controllers.
 
+Taught in ``book/03_lip_zmp_dcm.ipynb``.
+
 The plant is the LIP of Eq. (1.3.5), stepped exactly with the ZMP held over each control period
 (:func:`adherent_lite.lip.lip_step`). How the ZMP arises depends on which controllers are given:
 

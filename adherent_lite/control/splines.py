@@ -1,5 +1,7 @@
 """Piecewise cubic polynomials shared by the DCM and swing-foot planners (thesis Eqs. 6.1.3–6.1.4).
 
+Taught in ``book/03_lip_zmp_dcm.ipynb``.
+
 A piecewise cubic is stored as the start times ``starts`` (P,) of its pieces and their coefficients
 ``coeffs`` (P, 4, d) in ascending powers of the local time τ = t − start. Evaluation is vectorized
 over any number of sample times.

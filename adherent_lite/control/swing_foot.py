@@ -1,5 +1,7 @@
 """Swing-foot trajectories between consecutive contacts of each foot (thesis §6.1.1, Eqs. 6.1.4–6.1.6).
 
+Taught in ``book/03_lip_zmp_dcm.ipynb``.
+
 During a swing from contact c (lift-off at t₀ = c.t_off) to the next contact c' of the same foot
 (touch-down at t_N = c'.t_on), with apex time t_apex = t₀ + ``apex_ratio`` (t_N − t₀):
 

@@ -1,5 +1,7 @@
 """Retargeting human motion onto iCub (thesis §5.1.1 and §5.3): WBGR plus a kinematically feasible base.
 
+Taught in ``book/07_mocap_and_retargeting.ipynb``.
+
 >>> from adherent_lite.mocap.synth import generate_clip
 >>> from adherent_lite.robots import icub
 >>> traj = retarget(generate_clip("forward", duration=4.0, seed=0).motion.slice(0, 30), icub())

@@ -1,6 +1,8 @@
 """Base motion of the retargeted robot: the kinematically feasible base of thesis §5.3.1 (Eq. 5.3.1)
 and, for comparison, the plain WBGR base that copies the human pelvis.
 
+Taught in ``book/07_mocap_and_retargeting.ipynb``.
+
 WBGR gives joint angles and the base *orientation*; copying the human pelvis *position* as well
 makes the robot glide: the human legs are longer than iCub's, so the base advances faster than the
 robot's own steps allow and the stance feet slide (the swaying effect of §5.3). The feasible base

@@ -1,6 +1,8 @@
 """Quality measures of a retargeted trajectory (thesis §5.3): orientation errors, stance sliding,
 the swaying effect and joint-limit violations. All positions are recomputed from the trajectory by
 forward kinematics, independently of how the base was made.
+
+Taught in ``book/07_mocap_and_retargeting.ipynb``.
 """
 
 from __future__ import annotations

@@ -1,4 +1,7 @@
-"""Pictures for the retargeting chapter: the human–robot correspondences (thesis Fig. 5.1 analogue)."""
+"""Pictures for the retargeting chapter: the human–robot correspondences (thesis Fig. 5.1 analogue).
+
+Taught in ``book/07_mocap_and_retargeting.ipynb``.
+"""
 
 from __future__ import annotations
 

@@ -1,6 +1,8 @@
 """The retargeted robot trajectory: what :func:`adherent_lite.retarget.retarget` returns and the MANN
 chapter trains on. Saved to and loaded from ``.npz``.
 
+Taught in ``book/07_mocap_and_retargeting.ipynb``.
+
 >>> import numpy as np
 >>> N = 3
 >>> H = np.tile(np.eye(4), (N, 1, 1))

@@ -1,5 +1,7 @@
 """Whole-Body Geometric Retargeting (thesis §5.1.1, Eq. 5.1.1, Fig. 5.1).
 
+Taught in ``book/07_mocap_and_retargeting.ipynb``.
+
 WBGR pairs m = 13 human segments with robot links (:data:`CORRESPONDENCES`, ``docs/architecture.md`` §7) and
 accounts for how the frames of each pair differ by a constant rotation ᴴR_R^i, found by placing
 human and robot in the same reference posture (the N-pose: standing, arms down, facing +x):

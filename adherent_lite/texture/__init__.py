@@ -1,5 +1,7 @@
 """Tactile texture classification on the iCub palm skin (thesis Appendix A).
 
+Taught in ``book/A1_texture_classification.ipynb``.
+
 The iCub team's entry for the Texture Task of the ANA Avatar XPRIZE finals told a plain rock from
 a rough one by pressing the robot's palm on it: the 48 palm taxels become a 9×11 grayscale image
 (Figs. A.1, A.3) classified frame by frame by an AlexNet-like CNN scaled down by 32, trained with

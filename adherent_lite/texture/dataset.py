@@ -1,5 +1,7 @@
 """Palm-contact datasets: frames grouped by contact, the contact-level split, and skin-log files.
 
+Taught in ``book/A1_texture_classification.ipynb``.
+
 A dataset of thesis Appendix A is a set of *contacts* (the palm pressed on a plain or a rough
 rock), each a sequence of palm images recorded for its whole duration. The classifier sees single
 frames, but frames of one contact are strongly correlated, so train and test sets must be split by

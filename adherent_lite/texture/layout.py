@@ -1,5 +1,7 @@
 """The iCub palm skin as a 9×11 grayscale image (thesis Appendix A, Figs. A.1 and A.3).
 
+Taught in ``book/A1_texture_classification.ipynb``.
+
 Each sensorized iCub hand palm carries 48 capacitive taxels; the skin driver streams them as
 channels 96–143 of the hand skin port, every reading in [0, 255] (higher = more pressure). The
 thesis places each taxel on one pixel of a 9×11 image and pads the pixels outside the skin with

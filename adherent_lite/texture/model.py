@@ -1,5 +1,7 @@
 """The rock-texture classifier of thesis Appendix A: an AlexNet-like CNN scaled down by 32.
 
+Taught in ``book/A1_texture_classification.ipynb``.
+
 Thesis §A customizes AlexNet [Krizhevsky et al.] for 9×11 palm images:
 
 1. 3×3 filters in every convolution, the first included (AlexNet starts with 11×11 and 5×5);

@@ -1,5 +1,7 @@
 """Matplotlib pictures for thesis Appendix A (Figs. A.1b, A.3, A.4), all headless-safe.
 
+Taught in ``book/A1_texture_classification.ipynb``.
+
 Import as ``from adherent_lite.texture import plots`` (matplotlib is loaded only here).
 
 >>> import matplotlib

@@ -1,5 +1,7 @@
 """A seeded generator of synthetic palm contacts with plain and rough rocks (thesis Appendix A).
 
+Taught in ``book/A1_texture_classification.ipynb``.
+
 **The data is synthetic.** The thesis trains on real iCub v3 skin recordings (about 150 contacts
 per class, Fig. A.2) that are not public; this generator stands in for them so the chapter runs
 anywhere. Real logs plug into the same pipeline through :func:`adherent_lite.texture.read_skin_log`.

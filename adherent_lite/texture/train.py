@@ -1,5 +1,7 @@
 """Training and evaluation of the rock-texture classifier (thesis Appendix A, Fig. A.4).
 
+Taught in ``book/A1_texture_classification.ipynb``.
+
 Training follows thesis §A: Adam, minibatches of 32 frames, 25 epochs, binary cross-entropy on the
 sigmoid output. The frames are treated independently (no temporal model), as in the thesis. The
 validation frames used for the training curves come from contacts held out of training

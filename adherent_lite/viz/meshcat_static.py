@@ -1,5 +1,7 @@
 """Meshcat scenes as self-contained static HTML, with no server (``docs/architecture.md`` §5).
 
+Taught in ``book/00_preface.ipynb`` (and used by 02, 06 and 07).
+
 meshcat's own ``Visualizer.static_html`` asks a running ZMQ server for the scene. Notebooks run
 headless in CI, so :class:`StaticScene` records the same drawing commands meshcat would send
 (``SetObject``, ``SetTransform``, ``SetAnimation``), packs them with msgpack exactly as the server

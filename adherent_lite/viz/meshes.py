@@ -1,5 +1,7 @@
 """Triangle meshes for the pictures: a binary/ASCII STL reader and vertex-clustering decimation.
 
+Taught in ``book/00_preface.ipynb`` (and used by 02, 06 and 07).
+
 The iCub v2.7 visual meshes weigh 13.7 MB as STL; embedding them verbatim in every static HTML
 scene would make notebooks heavy, so :func:`decimate` snaps vertices to a grid (vertex clustering,
 Rossignac & Borrel 1993) and drops the triangles that collapse.

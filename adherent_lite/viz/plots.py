@@ -1,4 +1,7 @@
-"""Matplotlib pictures of the robot (the headless fallback of the meshcat scenes)."""
+"""Matplotlib pictures of the robot (the headless fallback of the meshcat scenes).
+
+Taught in ``book/00_preface.ipynb`` (and used by 02, 06 and 07).
+"""
 
 from __future__ import annotations
 

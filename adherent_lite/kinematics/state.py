@@ -1,28 +1,8 @@
-"""The fast kinematics path: one stateful object on pinocchio that every module uses (thesis §1.2).
+"""The stateful fast path :class:`Kinematics` (update once, query many) and the conversions of
+q = (ᴵH_B, s) and of the mixed ν (Eq. 1.2.16) to pinocchio's free-flyer configuration and velocity.
 
-Taught in ``book/02_multibody.ipynb`` (which checks it against the from-scratch
-:class:`adherent_lite.multibody.KinematicTree`). Design: ``docs/architecture.md`` ("The kinematics
-fast path").
-
-:class:`Kinematics` is updated once per configuration and then queried many times::
-
-    kin = Kinematics.from_robot(icub())
-    kin.update(H_base, s, nu)            # validates once, runs one pinocchio pass
-    kin.frame_pose("l_sole"); kin.jacobian("l_sole"); kin.com(); kin.centroidal_momentum_matrix()
-
-Everything is in the thesis' conventions: ``H_base`` = ᴵH_B, ``s`` in ``joint_names`` order, and the
-system velocity is the **mixed** ν = [ᴵȯ_B; ᴵω_{I,B}; ṡ] of Eq. (1.2.16) unless a method is told
-``representation="left"`` (ᴮν of Eq. 1.2.15, pinocchio's free-flyer velocity). 6D vectors are
-[linear; angular]. pinocchio works with ᴮν = T ν, T = blockdiag(ᴵR_Bᵀ, ᴵR_Bᵀ, I_n)
-(:func:`pinocchio_velocity`), so a mixed matrix is the pinocchio one times T (only the six base
-columns change). :class:`PinocchioKinematics` keeps the stateless calls of
-:class:`~adherent_lite.multibody.KinematicTree` (same names and errors) on top of it.
-
->>> import numpy as np
->>> from adherent_lite.robots import icub
->>> kin = Kinematics.from_robot(icub()).update(np.eye(4), np.zeros(32))
->>> kin.jacobian("l_sole").shape, round(float(kin.com()[2]), 3)
-((6, 38), -0.077)
+Taught in ``book/02_multibody.ipynb``; overview in :mod:`adherent_lite.kinematics` and
+``docs/architecture.md`` §8.
 """
 
 from __future__ import annotations
@@ -343,68 +323,3 @@ class Kinematics:
         T_dot_nu[:3] = -R.T @ np.cross(nu[3:6], nu[:3])
         h = np.array(self._pin.rnea(self.model, self._dynamics_data, self._q, v, T_dot_nu))
         return np.concatenate([T.T @ h[:6], h[6:]])  # Tᵀ h
-
-
-class PinocchioKinematics:
-    """The stateless calls of :class:`~adherent_lite.multibody.KinematicTree` (same names, conventions
-    and errors) on the fast path: each call is one :meth:`Kinematics.update` and one query.
-
-    Convenient for a single quantity at a configuration; when several are needed at the same
-    configuration, update a :class:`Kinematics` once instead (``self.kinematics`` is the one used here).
-    """
-
-    def __init__(self, model, joint_names: Sequence[str] | None = None):
-        self.kinematics = Kinematics(model, joint_names)
-        self.model = model
-        self.joint_names, self.frame_names = self.kinematics.joint_names, self.kinematics.frame_names
-        self.n_joints, self.mass, self.gravity = self.kinematics.n_joints, self.kinematics.mass, self.kinematics.gravity
-
-    @classmethod
-    def from_robot(cls, robot) -> PinocchioKinematics:
-        """Stateless fast path for a robot object exposing ``robot.model`` and ``robot.joint_names``."""
-        return cls(robot.model, robot.joint_names)
-
-    @classmethod
-    def from_model(cls, model, joint_names: Sequence[str] | None = None) -> PinocchioKinematics:
-        return cls(model, joint_names)
-
-    def forward_kinematics(self, H_base, s, frame: str) -> np.ndarray:
-        """ᴵH_F (Eq. 1.2.18); :meth:`Kinematics.frame_pose`."""
-        self.kinematics.frame_index(frame)  # name errors before configuration errors, as the tree
-        return self.kinematics.update(H_base, s).frame_pose(frame)
-
-    def forward_kinematics_all(self, H_base, s) -> np.ndarray:
-        """(n_frames, 4, 4) poses in ``frame_names`` order; :meth:`Kinematics.frame_poses`."""
-        return self.kinematics.update(H_base, s).frame_poses()
-
-    def jacobian(self, H_base, s, frame: str, representation: str = "mixed") -> np.ndarray:
-        """(6, 6 + n) frame Jacobian (Eqs. 1.2.22-1.2.24); :meth:`Kinematics.jacobian`."""
-        multibody.check_system_representation(representation)
-        self.kinematics.frame_index(frame)
-        return self.kinematics.update(H_base, s).jacobian(frame, representation)
-
-    def com(self, H_base, s) -> np.ndarray:
-        """x_CoM (Eq. 1.2.33); :meth:`Kinematics.com`."""
-        return self.kinematics.update(H_base, s).com()
-
-    def centroidal_momentum_matrix(self, H_base, s, representation: str = "mixed") -> np.ndarray:
-        """(6, 6 + n) J_CMM (Eq. 1.2.34); :meth:`Kinematics.centroidal_momentum_matrix`."""
-        multibody.check_system_representation(representation)
-        return self.kinematics.update(H_base, s).centroidal_momentum_matrix(representation)
-
-    def centroidal_dynamics(self, H_base, s, contact_frames: Sequence[str], wrenches,
-                            representation: str = "mixed") -> np.ndarray:
-        """ᴳ̄ḣ (Eq. 1.2.36); :meth:`Kinematics.centroidal_dynamics`."""
-        multibody.check_system_representation(representation)
-        multibody.check_wrenches(contact_frames, wrenches)
-        return self.kinematics.update(H_base, s).centroidal_dynamics(contact_frames, wrenches, representation)
-
-    def mass_matrix(self, H_base, s, representation: str = "mixed") -> np.ndarray:
-        """M(q) of Eq. (1.2.25); :meth:`Kinematics.mass_matrix`."""
-        multibody.check_system_representation(representation)
-        return self.kinematics.update(H_base, s).mass_matrix(representation)
-
-    def bias_forces(self, H_base, s, nu, representation: str = "mixed") -> np.ndarray:
-        """C(q, ν)ν + G(q) of Eq. (1.2.25) for ν in ``representation``; :meth:`Kinematics.bias_forces`."""
-        representation = multibody.check_system_representation(representation)
-        return self.kinematics.update(H_base, s, nu, representation).bias_forces(representation)
