@@ -66,6 +66,20 @@ def test_closest_yaw_survives_a_toe_pointing_foot():
     assert closest_yaw(R) == pytest.approx(0.7, abs=1e-12)
 
 
+def test_ik_rotations_and_errors_are_in_world_axes(robot):
+    """The IK works in base axes internally; its public link rotations and errors are world ones."""
+    rng = np.random.default_rng(4)
+    ik, kin = OrientationIK(robot), PinocchioKinematics.from_robot(robot)
+    H = np.eye(4)
+    H[:3, :3] = Rotation.from_rotvec(rng.normal(size=3)).as_matrix()
+    s = robot.random_joints(rng)
+    R = ik.link_rotations(H[:3, :3], s)
+    np.testing.assert_allclose(R, [kin.forward_kinematics(H, s, link)[:3, :3] for link in ik.links], atol=1e-12)
+    w = rng.normal(scale=0.3, size=(len(ik.links), 3))
+    targets = Rotation.from_rotvec(w).as_matrix() @ R  # log(R_target R_iᵀ) = w_i
+    np.testing.assert_allclose(ik.errors(H[:3, :3], s, targets), w, atol=1e-12)
+
+
 def test_qp_solvers_agree(robot):
     rng = np.random.default_rng(0)
     A, b = rng.normal(size=(36, 32)), rng.normal(size=36)

@@ -127,21 +127,19 @@ class Footsteps:
 
 def footsteps(trajectory, robot=None) -> Footsteps:
     """A footstep at the first frame and whenever ``trajectory.support_foot`` changes (module docstring)."""
-    import pinocchio as pin
-
+    from adherent_lite.kinematics import Kinematics
     from adherent_lite.robots import icub
 
     robot = robot or icub()
     feet = np.asarray(trajectory.support_foot)
     frames = np.flatnonzero(np.r_[True, feet[1:] != feet[:-1]])
-    data = robot.new_data()
+    kin = Kinematics.from_robot(robot)
     positions, yaws = [], []
     for k in frames:
-        pin.framesForwardKinematics(robot.model, data, robot.q_pin(trajectory.base_poses[k],
-                                                                   trajectory.joint_positions[k]))
-        M = data.oMf[robot.frame_id(robot.sole_rectangle(feet[k]).frame)]
-        positions.append(M.translation[:2].copy())
-        yaws.append(float(np.arctan2(M.rotation[1, 0], M.rotation[0, 0])))
+        H_sole = kin.update(trajectory.base_poses[k], trajectory.joint_positions[k]).frame_pose(
+            robot.sole_rectangle(feet[k]).frame)
+        positions.append(H_sole[:2, 3])
+        yaws.append(float(np.arctan2(H_sole[1, 0], H_sole[0, 0])))
     return Footsteps(trajectory.t[frames], feet[frames], np.array(positions).reshape(-1, 2), np.array(yaws))
 
 

@@ -195,15 +195,13 @@ class OrientationIK:
     # --- kinematics --------------------------------------------------------------------------------
     def link_rotations(self, R_base, s) -> np.ndarray:
         """(n_links, 3, 3) world orientations of the target links at (R_base, s)."""
-        return np.asarray(R_base) @ self._base_rotations(s)
-
-    def _base_rotations(self, s) -> np.ndarray:
-        return self._kinematics.update_joints(s).frame_poses(self.links)[:, :3, :3]
+        return np.asarray(R_base) @ self._kinematics.update_joints(s).frame_poses(self.links)[:, :3, :3]
 
     def errors(self, R_base, s, targets) -> np.ndarray:
-        """(n_links, 3) world-frame orientation errors log(R_target R(s)ᵀ)."""
-        R = self.link_rotations(R_base, s)
-        return np.array([self._log3(E_i) for E_i in np.asarray(targets) @ np.swapaxes(R, 1, 2)])
+        """(n_links, 3) world-frame orientation errors log(R_target R(s)ᵀ) = ᴵR_B log(ᴮR_target ᴮR_iᵀ)."""
+        R_base = np.asarray(R_base)
+        self._kinematics.update_joints(s)
+        return self._errors(R_base.T @ np.asarray(targets)) @ R_base.T
 
     def _errors(self, targets_base) -> np.ndarray:
         """Base-axes errors log(ᴮR_target ᴮR_iᵀ) at the joints of the last ``update_joints``."""
