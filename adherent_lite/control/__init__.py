@@ -7,6 +7,7 @@ Modules: :mod:`~adherent_lite.control.footsteps` (plan type and support phases),
 :mod:`~adherent_lite.control.dcm_planner` (Eqs. 6.1.1–6.1.3), :mod:`~adherent_lite.control.swing_foot`
 (Eqs. 6.1.4–6.1.6), :mod:`~adherent_lite.control.controllers` (Eqs. 6.1.7–6.1.9),
 :mod:`~adherent_lite.control.lip_tracking` (closed-loop LIP simulation),
+:mod:`~adherent_lite.control.wholebody_qp` (the whole-body velocity QP of Eq. 6.2.2, imported on its own),
 :mod:`~adherent_lite.control.splines` (shared cubic pieces).
 
 >>> from adherent_lite.control import Footstep, plan_dcm, DCMController, ZMPCoMController
