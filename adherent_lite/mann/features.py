@@ -26,8 +26,13 @@ trajectory of N frames therefore gives N − 111 samples, for frames i = 50 .. N
 (:func:`feature_frames`).
 
 vec(·) vectorizes the 2×k matrix P_i = [p^1 ... p^k] by rows (thesis): first the 12 local x, then
-the 12 local y. (The original ADHERENT implementation interleaves x, y point by point; the network
-does not care, and :data:`LAYOUT` hides the order from callers.)
+the 12 local y; :data:`LAYOUT` hides the order from callers.
+
+Where the published code of the 2021 ADHERENT paper (``ami-iit/paper_viceconte_2021_ral_adherent``,
+50 Hz, 103 outputs) differs from the thesis text, this module follows the text: that code
+interleaves x, y point by point; its l sums the whole window, not the future half; its yaw rate
+turns the ground base direction rather than the facing direction; its velocities are backward
+differences.
 
 >>> LAYOUT.input_size, LAYOUT.output_size
 (137, 101)
