@@ -26,14 +26,17 @@ Retargeted trajectories are cached per clip in ``cache_dir("mann", "trajectories
 interrupted build resumes), the features in ``cache_dir("mann")/dataset_seed<seed>_scale<scale>.npz``::
 
     from adherent_lite.mann.dataset import build_dataset
-    ds = build_dataset()                        # the full set (~8 min the first time, then a load)
+    ds = build_dataset()                        # the full set: 435 246 samples, 41 034 test (below)
     ds = build_dataset(scale=0.05)              # a small one for the notebook's default mode
     X_train, Y_train = ds.split("train")
     x_mean, x_std, y_mean, y_std = ds.statistics()   # z-score statistics of the train split only
     ds.minutes_table()                          # the Table 5.1 analogue
     ds.trajectory("cmu_07_01_walk_daz")         # a held-out retargeted clip (RetargetedTrajectory)
 
-or from a shell: ``python -m adherent_lite.mann.dataset --scale 1.0 --seed 0``.
+or from a shell: ``python -m adherent_lite.mann.dataset --scale 1.0 --seed 0``. Measured here (2 cores
+shared with other jobs, ``nice -n 10``): the first full build took 16.4 min of wall time, 5.8 min of
+CPU (retargeting 2 × 61.7 min of motion, 440 k frames), peak memory 2.4 GB; the cache holds 260 MB
+of trajectories and a 425 MB feature file, which then loads in 3 s.
 """
 
 from __future__ import annotations
