@@ -3,8 +3,8 @@
 Used by every chapter; no notebook of its own.
 
 Every public function of ``adherent_lite`` checks its arguments and raises a clear error naming the
-argument and what was expected (see docs/architecture.md). The validators below are that
-common vocabulary; modules use them instead of writing their own:
+argument and what was expected. The validators below are that common vocabulary; modules use them
+instead of writing their own:
 
 =====================  ===============================================================================
 :func:`as_array`       float array of a given shape, finite: exact (``(3,)``), with named free
@@ -34,8 +34,9 @@ independent streams come from ``as_rng(seed).spawn(n)``.
 **Heavy dependencies.** pinocchio, pybullet, torch, cvxpy, gymnasium and meshcat are imported by
 the module that uses them, inside the function (or method) that needs them, so ``import adherent_lite``
 and every numpy-only module stay fast. The one exception is a module that *is* built on the
-dependency (a class deriving from ``torch.nn.Module``): it imports it at its top, and only the
-subpackage that needs it (``adherent_lite.texture``, ``adherent_lite.rl``) imports that module.
+dependency (a class deriving from ``torch.nn.Module`` or ``gymnasium.Env``): it imports it at its top,
+and only its own subpackage (``adherent_lite.texture``, ``adherent_lite.rl``, ``adherent_lite.envs``)
+imports that module.
 ``tests/test_checks.py`` checks that the light modules never load them.
 
 >>> as_array([1, 2, 3], (3,), "p")
