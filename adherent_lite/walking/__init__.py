@@ -1,0 +1,29 @@
+"""ADHERENT end to end (thesis §6.2, §6.4): extractors, trajectory scaling, the control loop on the simulated iCub.
+
+Modules: :mod:`~adherent_lite.walking.extract` (footstep and postural extractors, §6.4.3 scaling),
+:mod:`~adherent_lite.walking.joystick` (joystick scripts and their trajectories),
+:mod:`~adherent_lite.walking.controller` (the 100 Hz control stack), :mod:`~adherent_lite.walking.simulate`
+(:func:`simulate_walking` and the success criterion). PyBullet, pinocchio and torch load on first use.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+_EXPORTS = {
+    "JoystickScript": "joystick", "nominal_footsteps": "joystick", "mann_trajectory": "joystick", "NOMINAL": "joystick",
+    "extract_footsteps": "extract", "PosturalExtractor": "extract", "scale_footsteps": "extract",
+    "WalkingController": "controller", "Gains": "controller",
+    "simulate_walking": "simulate", "WalkingResult": "simulate", "walking_success": "simulate",
+}
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f"adherent_lite.walking.{_EXPORTS[name]}"), name)
+    raise AttributeError(f"module 'adherent_lite.walking' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(__all__)

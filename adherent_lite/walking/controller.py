@@ -1,0 +1,143 @@
+"""The ADHERENT control stack of thesis Fig. 6.1 below the trajectory generator, one 100 Hz step at a time.
+
+:class:`WalkingController` holds the three layers of §6.2 for a fixed footstep plan:
+
+1. **Trajectory optimization** — the DCM plan of the footsteps (Eqs. 6.1.1–6.1.3,
+   :class:`~adherent_lite.control.DCMPlan`) and the swing-foot trajectories (Eqs. 6.1.4–6.1.6,
+   :func:`~adherent_lite.control.plan_swing_feet`, 2.5 cm apex at 0.4 of the swing), sampled once
+   on the control grid.
+2. **Simplified model control** — the DCM instantaneous controller (Eq. 6.1.7) gives the desired
+   ZMP, the ZMP-CoM controller (Eq. 6.1.9) the commanded CoM velocity, Euler-integrated into the
+   CoM reference.
+3. **Whole-body QP** (Eq. 6.2.2, :class:`~adherent_lite.control.wholebody_qp.WholeBodyQP`): feet and
+   CoM hard, torso tilt and postural soft. Its joint velocities are integrated into the position
+   references of the low-level joint control.
+
+The measured quantities come from the robot: the ZMP from the feet's contact wrenches, the CoM and
+its velocity from :class:`~adherent_lite.kinematics.Kinematics` on the measured (ᴵH_B, s, ν), and
+the DCM ξ = x + ẋ/ω from them (Eq. 1.3.24).
+
+**Legged odometry.** The controller works in the frame of the footstep plan: at the start of each
+single support it shifts the measured base position by the planar offset between the stance foot's
+planned and measured positions (:attr:`WalkingController.offset`, then held), as a robot without a
+ground-truth base estimate does. Without it a foot that lands a few millimetres off its footstep
+stays off, and the stance-foot hard task (Eq. 6.1.16, K 7.5) then fights the CoM task: measured,
+on ten 10 cm backward steps, the feet drifted 5 cm from the plan and the commanded CoM 35 cm from
+the measured one (7.5 × 5 cm ≈ 1.0 × 35 cm). Logged quantities are in the world frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from adherent_lite.control import DCMController, DCMPlan, ZMPCoMController, plan_swing_feet
+from adherent_lite.control.wholebody_qp import FootTarget, QPGains, WholeBodyQP
+
+SOLE_FRAMES = {"left": "l_sole", "right": "r_sole"}
+CHEST_UP = np.array([0.0, 1.0, 0.0])
+"""The chest axis that is vertical when iCub's torso is upright (chest y; its z is frontal)."""
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Simplified-model gains (ADHERENT's: k_dcm 1.1, K_CoM 4.0, K_ZMP 1.0) and the swing foot (§6.1.1)."""
+
+    dcm: float = 1.1
+    com: float = 4.0
+    zmp: float = 1.0
+    swing_height: float = 0.025
+    apex_ratio: float = 0.4
+
+
+@dataclass
+class StepLog:
+    """What one control step measured and commanded (ground-plane components are (2,))."""
+
+    com: np.ndarray
+    com_desired: np.ndarray
+    dcm: np.ndarray
+    dcm_desired: np.ndarray
+    zmp: np.ndarray
+    zmp_desired: np.ndarray
+
+
+class WalkingController:
+    """The control stack for one footstep plan on a robot measured through ``kinematics``.
+
+    ``steps`` a footstep plan (:class:`~adherent_lite.control.Footstep` list) on flat ground at height
+    ``ground_z`` (the sole frames' height when standing); ``t`` (N,) the control instants (uniform,
+    period ``dt``); ``com_height`` the LIP height; ``initial_com`` (3,) the measured CoM at the start;
+    ``controlled`` the QP's joint indices, ``lower``/``upper`` the position limits; ``solver`` the QP
+    solver. :meth:`step` maps the measured state at sample k to desired joint velocities.
+    """
+
+    def __init__(self, kinematics, steps, t, dt, com_height, initial_com, controlled, lower, upper, *,
+                 ground_z=0.0, gains: Gains = Gains(), qp_gains: QPGains = QPGains(), solver="daqp"):
+        self.kin, self.dt, self.t = kinematics, dt, np.asarray(t, float)
+        self.ground_z = float(ground_z)
+        initial_com = np.asarray(initial_com, float)
+        self.plan = DCMPlan(steps, com_height, initial_com=initial_com[:2])
+        self.ref = self.plan.sample(self.t)
+        self.feet = plan_swing_feet(steps, self.t, height=gains.swing_height, apex_ratio=gains.apex_ratio)
+        self.omega = self.plan.omega
+        self.com_z = initial_com[2]
+        self.dcm_controller = DCMController(self.omega, dt, kp=gains.dcm)
+        self.zmp_com = ZMPCoMController(self.omega, dt, k_com=gains.com, k_zmp=gains.zmp)
+        self.zmp_com.reset(initial_com[:2])
+        self.qp = WholeBodyQP(kinematics, controlled, dt, lower, upper, torso_frame="chest", torso_up=CHEST_UP,
+                              gains=qp_gains, solver=solver)
+        self.last_zmp = initial_com[:2].copy()
+        self.offset = np.zeros(2)
+        self._stance = None
+
+    def _odometry(self, k: int) -> None:
+        """At the first sample of a single support, offset ← planned − measured stance-foot position."""
+        down = [f for f in ("left", "right") if self.feet[f].in_contact[k]]
+        stance = down[0] if len(down) == 1 else None
+        if stance is not None and stance != self._stance:
+            measured = self.kin.frame_pose(SOLE_FRAMES[stance])[:2, 3] - self.offset
+            self.offset = self.feet[stance].position[k, :2] - measured
+        self._stance = stance
+
+    def foot_targets(self, k: int) -> list[FootTarget]:
+        """The swing-foot planner's sole poses and mixed velocities at sample k, left then right."""
+        out = []
+        for foot in ("left", "right"):
+            tr = self.feet[foot]
+            H = np.eye(4)
+            H[:3, :3] = tr.rotation[k]
+            H[:3, 3] = tr.position[k] + [0.0, 0.0, self.ground_z]
+            out.append(FootTarget(H, np.r_[tr.velocity[k], tr.angular_velocity[k]]))
+        return out
+
+    def step(self, k: int, H_base, s, nu, zmp, s_ref, s_dot_ref) -> tuple[np.ndarray, StepLog]:
+        """Desired joint velocities (n,) at sample k from the measured state and ZMP (None: no contact).
+
+        ``s_ref``, ``s_dot_ref`` the postural reference (n,). Raises
+        :class:`~adherent_lite.control.wholebody_qp.QPInfeasibleError` when the QP has no solution.
+        """
+        kin, ref = self.kin, self.ref
+        H_base = np.array(H_base, dtype=float)
+        H_base[:2, 3] += self.offset
+        kin.update(H_base, s, nu)
+        previous = self.offset
+        self._odometry(k)
+        if self.offset is not previous:
+            H_base[:2, 3] += self.offset - previous
+            kin.update(H_base, s, nu)
+        com = kin.com()
+        com_dot = kin.com_velocity()
+        dcm = com[:2] + com_dot[:2] / self.omega  # Eq. (1.3.24)
+        zmp = self.last_zmp if zmp is None else np.asarray(zmp, float)[:2] + self.offset  # plan frame
+        self.last_zmp = zmp
+        zmp_des = self.dcm_controller.step(dcm, ref.dcm[k], ref.dcm_dot[k])  # Eq. (6.1.7)
+        com_dot_cmd = self.zmp_com.step(com[:2], zmp, ref.com[k], ref.com_dot[k], zmp_des)  # Eq. (6.1.9)
+        com_cmd = self.zmp_com.com_cmd
+        nu_star = self.qp.solve(self.foot_targets(k), np.r_[com_cmd, self.com_z], np.r_[com_dot_cmd, 0.0],
+                                s_ref, s_dot_ref)
+        o = self.offset
+        log = StepLog(com=com - np.r_[o, 0.0], com_desired=np.r_[com_cmd - o, self.com_z], dcm=dcm - o,
+                      dcm_desired=ref.dcm[k] - o, zmp=zmp - o, zmp_desired=zmp_des - o)
+        return nu_star[6:], log

@@ -1,0 +1,212 @@
+"""ADHERENT end to end on the simulated iCub (thesis §6.2, Fig. 6.1): :func:`simulate_walking`.
+
+Source → footstep and postural extractors → trajectory scaling (§6.4.3) →
+:class:`~adherent_lite.walking.controller.WalkingController` at 100 Hz → joint position references
+for :class:`~adherent_lite.sim.ICubSim` (physics at 1 kHz).
+
+**Success** (:func:`walking_success`, the one definition used everywhere): no link but the feet
+touched the ground, the base stayed above 60 % of its standing height, and the base covered at least
+70 % of the scaled planned displacement (the projection of its planar displacement on the plan's,
+start to end of the feet midpoint; a plan that does not move only needs the first two).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from adherent_lite.checks import as_choice, as_positive, as_rng
+from adherent_lite.control.footsteps import Footstep, contact_schedule
+from adherent_lite.control.wholebody_qp import QPInfeasibleError
+from adherent_lite.walking.controller import SOLE_FRAMES, Gains, WalkingController
+from adherent_lite.walking.extract import PosturalExtractor, extract_footsteps, scale_factor, scale_footsteps
+from adherent_lite.walking.joystick import JoystickScript, mann_trajectory, nominal_footsteps
+
+CONTROL_DT = 0.01
+PHYSICS_PER_CONTROL = 10
+SETTLE = 1.0
+MIN_HEIGHT_RATIO, MIN_COVERED = 0.6, 0.7
+
+__all__ = ["WalkingResult", "simulate_walking", "walking_success"]
+
+
+def walking_success(fell: bool, min_base_height: float, standing_height: float, covered: float) -> bool:
+    """The success criterion of the module docstring (``covered`` the fraction of the planned displacement)."""
+    return (not fell) and min_base_height > MIN_HEIGHT_RATIO * standing_height and covered >= MIN_COVERED
+
+
+@dataclass
+class WalkingResult:
+    """One simulated walk; arrays over the N control instants ``t`` (fields of the issue's API)."""
+
+    fell: bool
+    t: np.ndarray
+    com: np.ndarray
+    com_desired: np.ndarray
+    dcm: np.ndarray
+    dcm_desired: np.ndarray
+    zmp: np.ndarray
+    zmp_desired: np.ndarray
+    base_positions: np.ndarray
+    footsteps: list
+    joint_positions: np.ndarray
+    postural: np.ndarray
+    control_step_time: np.ndarray
+    source: str
+    covered: float
+    standing_height: float
+    failure: str = ""
+    planned_com: np.ndarray = field(default=None, repr=False)
+
+    @property
+    def n_steps(self) -> int:
+        """Number of footsteps after the two initial contacts."""
+        return len(self.footsteps) - 2
+
+    @property
+    def success(self) -> bool:
+        return walking_success(self.fell, float(self.base_positions[:, 2].min()), self.standing_height, self.covered)
+
+    def error(self, name: str) -> np.ndarray:
+        """(N,) planar norm of measured − desired for ``name`` in ("com", "dcm", "zmp")."""
+        name = as_choice(name, "name", ("com", "dcm", "zmp"))
+        a, b = getattr(self, name), getattr(self, f"{name}_desired")
+        return np.linalg.norm(a[:, :2] - b[:, :2], axis=1)
+
+
+def _align(steps, H_from, H_to) -> list[Footstep]:
+    """Footsteps moved by the planar transform taking the frame H_from to H_to (x, y, yaw)."""
+    yaw_a, yaw_b = np.arctan2(H_from[1, 0], H_from[0, 0]), np.arctan2(H_to[1, 0], H_to[0, 0])
+    d = yaw_b - yaw_a
+    R = np.array([[np.cos(d), -np.sin(d)], [np.sin(d), np.cos(d)]])
+    return [Footstep(s.foot, tuple(H_to[:2, 3] + R @ (s.xy - H_from[:2, 3])), s.yaw + d, s.t_on, s.t_off) for s in steps]
+
+
+def _mid_frame(poses_l, poses_r) -> np.ndarray:
+    H = np.eye(4)
+    H[:2, 3] = 0.5 * (poses_l[:2, 3] + poses_r[:2, 3])
+    yaw = np.arctan2(poses_l[1, 0] + poses_r[1, 0], poses_l[0, 0] + poses_r[0, 0])
+    H[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
+    return H
+
+
+def _source(script_or_trajectory, duration, postural, robot, time_scale):
+    """(nominal footsteps in the source frame, source mid-feet frame, postural extractor or None, name)."""
+    from adherent_lite.kinematics import Kinematics
+    from adherent_lite.retarget.trajectory import RetargetedTrajectory
+
+    traj = script_or_trajectory
+    if isinstance(traj, JoystickScript):
+        try:
+            traj = mann_trajectory(traj, duration, robot=robot, time_scale=time_scale)
+        except FileNotFoundError:
+            if postural == "mann":
+                warnings.warn("no trained MANN shipped in data/mann/: footsteps come from the nominal joystick "
+                              "plan (adherent_lite.walking.joystick.nominal_footsteps) and the postural is fixed",
+                              stacklevel=3)
+            return nominal_footsteps(script_or_trajectory, duration, time_scale=time_scale), np.eye(4), None, "nominal joystick plan"
+        name = "MANN"
+    elif isinstance(traj, RetargetedTrajectory):
+        name = f"trajectory ({traj.source or 'retargeted'})"
+    else:
+        raise TypeError("script_or_trajectory must be a JoystickScript or a RetargetedTrajectory; "
+                        f"got {type(traj).__name__}")
+    kin = Kinematics.from_robot(robot)
+    soles = {f: [] for f in SOLE_FRAMES}
+    for H, s in zip(traj.base_poses, traj.joint_positions):
+        kin.update(H, s)
+        for f, frame in SOLE_FRAMES.items():
+            soles[f].append(kin.frame_pose(frame))
+    soles = {f: np.array(v) for f, v in soles.items()}
+    steps = extract_footsteps(traj.t, traj.support_foot, soles)
+    t_post = traj.t - traj.t[0] + 1.0  # extract_footsteps' initial double support
+    return steps, _mid_frame(soles["left"][0], soles["right"][0]), PosturalExtractor(t_post, traj.joint_positions), name
+
+
+def simulate_walking(script_or_trajectory, duration, speed_scale=0.5, step_scale=0.6, postural="mann", seed=0, *,
+                     solver="daqp", gains: Gains = Gains(), sim=None) -> WalkingResult:
+    """Walk the simulated iCub along a joystick script or a trajectory for ``duration`` seconds.
+
+    ``speed_scale`` c_v and ``step_scale`` c_f in (0, 1] (§6.4.3); ``postural`` "mann" (the source's
+    joints, interpolated) or "fixed" (the initial standing posture); ``seed`` reserved for
+    randomized runs (the nominal simulation is deterministic); ``sim`` an :class:`ICubSim` to reuse.
+    """
+    from adherent_lite.envs.config import postural_configuration
+    from adherent_lite.kinematics import Kinematics
+    from adherent_lite.sim import ICubSim
+
+    duration = as_positive(duration, "duration")
+    c_v, c_f = scale_factor(speed_scale, "speed_scale"), scale_factor(step_scale, "step_scale")
+    postural = as_choice(postural, "postural", ("mann", "fixed"))
+    as_rng(seed)
+    sim = sim or ICubSim()
+    robot = sim.robot
+    steps, H_src, extractor, name = _source(script_or_trajectory, duration * c_v, postural, robot, c_v)
+    steps = scale_footsteps(steps, c_v, c_f)
+    contact_schedule(steps)  # a clear error for an empty or broken plan
+
+    s0 = postural_configuration(robot)
+    sim.reset(joint_positions=s0)
+    sim.step(int(SETTLE / 1e-3))
+    kin = Kinematics.from_robot(robot)
+    H, s, nu = sim.state()
+    kin.update(H, s, nu)
+    Hl, Hr = kin.frame_pose("l_sole"), kin.frame_pose("r_sole")
+    steps = _align(steps, H_src, _mid_frame(Hl, Hr))
+    com0, ground = kin.com(), 0.5 * (Hl[2, 3] + Hr[2, 3])
+    t = np.arange(0.0, duration, CONTROL_DT)
+    ctrl = WalkingController(kin, steps, t, CONTROL_DT, com0[2] - ground, com0, robot.joint_indices("controlled"),
+                             robot.lower_limits, robot.upper_limits, ground_z=ground, gains=gains, solver=solver)
+    use_source = postural == "mann" and extractor is not None
+    s_des, log, failure = s.copy(), [], ""
+    standing = H[2, 3]
+    for k, tk in enumerate(t):
+        H, s, nu = sim.state()
+        start = time.perf_counter()
+        if use_source:
+            s_ref, s_dot_ref = extractor.at(tk * c_v)
+            s_dot_ref = s_dot_ref * c_v
+        else:
+            s_ref, s_dot_ref = s0, np.zeros_like(s0)
+        try:
+            s_dot, entry = ctrl.step(k, H, s, nu, sim.zmp(), s_ref, s_dot_ref)
+        except QPInfeasibleError as err:
+            failure = f"QP infeasible at t = {tk:.2f} s: {err}"
+            break
+        s_des = s_des + CONTROL_DT * s_dot
+        elapsed = time.perf_counter() - start
+        sim.set_joint_references(s_des, s_dot)
+        sim.step(PHYSICS_PER_CONTROL)
+        log.append((entry, H[:3, 3].copy(), s.copy(), s_ref, elapsed))
+        if sim.links_touching_ground():
+            failure = f"{sorted(sim.links_touching_ground())} touched the ground at t = {tk:.2f} s"
+            break
+        if H[2, 3] < MIN_HEIGHT_RATIO * standing:
+            failure = f"base below 60 % of its standing height at t = {tk:.2f} s"
+            break
+    n = len(log)
+    base = np.array([e[1] for e in log])
+    planned = steps_midpoint(steps, t[-1]) - steps_midpoint(steps, 0.0)
+    moved = base[-1, :2] - base[0, :2]
+    covered = 1.0 if np.linalg.norm(planned) < 0.05 else float(moved @ planned / (planned @ planned))
+    return WalkingResult(
+        fell=bool(failure), t=t[:n], com=np.array([e[0].com for e in log]),
+        com_desired=np.array([e[0].com_desired for e in log]), dcm=np.array([e[0].dcm for e in log]),
+        dcm_desired=np.array([e[0].dcm_desired for e in log]), zmp=np.array([e[0].zmp for e in log]),
+        zmp_desired=np.array([e[0].zmp_desired for e in log]), base_positions=base, footsteps=steps,
+        joint_positions=np.array([e[2] for e in log]), postural=np.array([e[3] for e in log]),
+        control_step_time=np.array([e[4] for e in log]), source=name, covered=covered, standing_height=standing,
+        failure=failure, planned_com=ctrl.ref.com[:n])
+
+
+def steps_midpoint(steps, t: float) -> np.ndarray:
+    """Midpoint (2,) of the two feet's contacts active at ``t`` (``inf``: the final ones)."""
+    out = []
+    for foot in SOLE_FRAMES:
+        mine = sorted((s for s in steps if s.foot == foot), key=lambda s: s.t_on)
+        active = [s for s in mine if s.t_on <= t] or mine[:1]
+        out.append(active[-1].xy)
+    return np.mean(out, axis=0)
