@@ -58,8 +58,10 @@ def _train_push(args) -> int:
         overrides = {}
     if args.objective is not None:
         overrides["objective"] = args.objective
+    warm_start = None if args.warm_start is None or args.resume else {"gain": args.warm_start}
     ppo = train_push_recovery(args.out, total_timesteps=args.steps, n_envs=args.envs, seed=args.seed,
-                              resume=args.resume, curriculum=args.curriculum or None, **overrides)
+                              resume=args.resume, curriculum=args.curriculum or None, warm_start=warm_start,
+                              **overrides)
     print(f"trained {ppo.num_timesteps:,} agent steps; policy and logs in {args.out}")
     ppo.close()
     return 0
@@ -101,6 +103,9 @@ def main(argv=None) -> int:
     train.add_argument("--normalize-obs", action="store_true", help="running mean/std observation normalization")
     train.add_argument("--log-std-init", type=float, default=None,
                        help="initial log std of the Gaussian policy (preset: 0, i.e. 1 rad/s)")
+    train.add_argument("--warm-start", type=float, default=None, metavar="GAIN",
+                       help="behaviour-clone the actor onto a posture-return teacher of this gain (1/s) before PPO "
+                            "(ours, not the thesis'; a new run only)")
     train.set_defaults(func=_train_push)
     for name, (_, _, help_text) in DELEGATED.items():
         sub.add_parser(name, help=f"{help_text} (see adherent-lite {name} --help)", add_help=False)

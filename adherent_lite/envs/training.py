@@ -48,13 +48,17 @@ def make_env_fn(**env_kwargs):
 def train_push_recovery(out_dir, total_timesteps: int = 20_000_000, n_envs: int | None = None, seed: int = 0,
                         resume: bool = False, env_kwargs: dict | None = None, checkpoint_every: int = 10,
                         progress: bool | None = None, curriculum: Curriculum | bool | None = None,
-                        **ppo_overrides):
+                        warm_start: dict | None = None, **ppo_overrides):
     """Train (or, with ``resume=True``, continue training) a push-recovery policy; returns the PPO.
 
     ``n_envs`` defaults to the number of CPU cores; ``ppo_overrides`` change preset hyperparameters
     (e.g. ``batch_size`` for a short demonstration run). ``curriculum``: a
     :class:`~adherent_lite.envs.curriculum.Curriculum` (``True``: the default one, aimed at
-    ``env_kwargs``); a resumed run takes its level from the log. The caller closes the returned PPO.
+    ``env_kwargs``); a resumed run takes its level from the log. ``warm_start`` (ours, a fresh run
+    only): behaviour-clone the actor onto a :class:`~adherent_lite.envs.policies.PostureReturnPolicy`
+    before PPO (:mod:`adherent_lite.envs.warm_start`), a dict with ``gain`` (default 10 /s),
+    ``steps`` (10 000 teacher states), ``noise_std`` (0.3 rad/s), ``epochs`` (30). The caller closes
+    the returned PPO.
     """
     from adherent_lite.rl import PPO
 
@@ -69,6 +73,9 @@ def train_push_recovery(out_dir, total_timesteps: int = 20_000_000, n_envs: int 
         curriculum = Curriculum(target=target_config(env_kwargs))
     elif curriculum not in (None, False) and not isinstance(curriculum, Curriculum):
         raise TypeError(f"curriculum must be a Curriculum, True or None; got {type(curriculum).__name__}")
+    if warm_start is not None and not isinstance(warm_start, dict):
+        raise TypeError(f"warm_start must be a dict of options or None; got {type(warm_start).__name__}")
+    warm_info = None
     env_fn = make_env_fn(**(env_kwargs or {}))
     vector = {"n_envs": n_envs, "vectorization": "async" if n_envs > 1 else "sync"}
     checkpoint = out / CHECKPOINT_FILE
@@ -78,6 +85,8 @@ def train_push_recovery(out_dir, total_timesteps: int = 20_000_000, n_envs: int 
         ppo = PPO.load(checkpoint, env_fn, **vector, **ppo_overrides)
     else:
         ppo = PPO.from_preset("thesis_push_recovery", env_fn, seed=seed, **{**vector, **ppo_overrides})
+        if warm_start is not None:
+            warm_info = _warm_start(ppo, warm_start, env_kwargs, seed, progress)
     if curriculum:
         curriculum.restore(ppo.history)
         curriculum.apply(ppo)
@@ -92,10 +101,30 @@ def train_push_recovery(out_dir, total_timesteps: int = 20_000_000, n_envs: int 
     info = {"total_timesteps": ppo.num_timesteps, "timesteps_this_run": ppo.num_timesteps - start_steps,
             "wall_time_s_this_run": wall, "seed": ppo.seed, "n_envs": n_envs, "env_kwargs": env_kwargs or {},
             "ppo_config": {k: v for k, v in ppo.config.items() if isinstance(v, (int, float, str, bool, type(None)))},
-            "iterations": ppo.iteration, "curriculum": repr(curriculum) if curriculum else None}
+            "iterations": ppo.iteration, "curriculum": repr(curriculum) if curriculum else None,
+            "warm_start": warm_info}
     export_ppo(ppo, out / POLICY_FILE, metadata={k: info[k] for k in ("total_timesteps", "seed", "n_envs")})
     (out / INFO_FILE).write_text(json.dumps(info, indent=2, default=str))
     return ppo
+
+
+def _warm_start(ppo, options: dict, env_kwargs, seed, progress) -> dict:
+    """Behaviour cloning of the actor onto the posture-return teacher (see :mod:`adherent_lite.envs.warm_start`)."""
+    from adherent_lite.envs.policies import PostureReturnPolicy
+    from adherent_lite.envs.warm_start import clone_into_actor, collect_teacher_states
+
+    known = {"gain": 10.0, "steps": 10_000, "noise_std": 0.3, "epochs": 30}
+    unknown = set(options) - set(known)
+    if unknown:
+        raise ValueError(f"unknown warm_start options {sorted(unknown)}; known: {sorted(known)}")
+    if ppo.obs_rms is not None:
+        raise ValueError("warm_start clones on raw observations; use it without normalize_obs")
+    o = {**known, **options}
+    t0 = time.perf_counter()
+    obs, act = collect_teacher_states(PostureReturnPolicy(o["gain"]), o["steps"], o["noise_std"], seed, env_kwargs,
+                                      progress)
+    losses = clone_into_actor(ppo.policy, obs, act, o["epochs"], seed=seed)
+    return {**o, "mse_first_epoch": losses[0], "mse_last_epoch": losses[-1], "wall_time_s": time.perf_counter() - t0}
 
 
 def export_checkpoint(checkpoint_path, out_dir, env_kwargs: dict | None = None) -> dict:
