@@ -7,6 +7,7 @@ import pytest
 from adherent_lite.envs import postural_configuration
 from adherent_lite.sim import ICubSim, JointControl
 from adherent_lite.sim.joint_control import joint_groups
+from adherent_lite.sim.probes import push_response
 
 
 @pytest.fixture(scope="module")
@@ -20,30 +21,14 @@ def standing():
     sim.close()
 
 
-def sway_after_push(joint_control):
-    """x of the base after a 50 N x 0.1 s forward push on the standing robot: (first peak, peak 2.0-2.5 s after)."""
-    sim = ICubSim(joint_control=joint_control)
-    s0 = postural_configuration(sim.robot)
-    sim.reset(joint_positions=s0)
-    sim.set_joint_references(s0)
-    sim.step(2000)
-    x_rest = sim.base_pose()[0, 3]
-    sim.apply_force("root_link", [50.0, 0.0, 0.0], 0.1)
-    x = []
-    for _ in range(2600):  # push (0.1 s) then 2.5 s
-        sim.step()
-        x.append(sim.base_pose()[0, 3] - x_rest)
-    sim.close()
-    x = np.abs(np.array(x))
-    return x[:1100].max(), x[2100:2600].max()
-
-
 def test_damped_joint_control_damps_the_whole_body_sway():
-    first, late = sway_after_push(JointControl())
-    assert late <= 0.10 * first  # issue target: <= 10 % of the first peak 2.0-2.5 s after the push
-    first_pd, late_pd = sway_after_push(JointControl.explicit_pd())
-    assert late_pd > 0.3 * first_pd  # the explicit PD rings (damping ratio ~0.03)
-    assert first < first_pd
+    damped = push_response(JointControl())
+    assert damped.residual(2.0, 2.5) <= 0.10 * damped.first_peak()  # issue target: <= 10 % of the first peak
+    pd = push_response(JointControl.explicit_pd())
+    assert pd.residual(2.0, 2.5) > 0.3 * pd.first_peak()  # the explicit PD rings (damping ratio ~0.03)
+    assert damped.first_peak() < pd.first_peak() and not damped.fell and not pd.fell
+    with pytest.raises(ValueError, match="horizontal component"):
+        push_response(force=(0.0, 0.0, 10.0))
 
 
 def test_standing_contact_wrenches_balance_gravity_and_zmp_is_under_the_com(standing):

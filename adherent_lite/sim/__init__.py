@@ -4,6 +4,7 @@
 * :mod:`adherent_lite.sim.joint_control` — well-damped joint position control at 1 kHz.
 * :mod:`adherent_lite.sim.contacts` — foot contacts, wrenches, CoPs, ZMP, links touching the ground.
 * :mod:`adherent_lite.sim.icub_sim` — :class:`ICubSim`, the object the chapters use.
+* :mod:`adherent_lite.sim.probes` — the push-response damping probe.
 
 PyBullet and pinocchio are imported only when a simulator is built.
 """
@@ -17,6 +18,7 @@ _EXPORTS = {
     "JointControl": "joint_control", "DEFAULT_PD_GAINS": "joint_control", "GROUPS": "joint_control",
     "joint_groups": "joint_control",
     "FootContact": "contacts", "ContactState": "contacts",
+    "push_response": "probes", "PushResponse": "probes",
     "PHYSICS_DT": "world", "GROUND_HALF_EXTENTS": "world", "quiet_output": "world", "load_pybullet": "world",
 }
 
