@@ -107,7 +107,7 @@ def test_ideal_state_earns_every_positive_weight():
 
 
 @pytest.mark.parametrize("change, term", [
-    (dict(joint_torques=np.r_[6.0, 8.0, np.zeros(21)]), "joint_torques"),          # ||tau_step|| = 10 Nm
+    (dict(joint_torques=np.full(23, 10.0)), "joint_torques"),                       # RMS of tau_step = 10 Nm
     (dict(action=np.r_[0.6, -0.8, np.zeros(21)]), "joint_velocities"),             # ||a|| = 1 rad/s
     (dict(com_velocity=np.array([0.0, 0.0, -1.0])), "vertical_com_velocity"),       # |v_z| = 1 m/s
     (dict(centroidal_momentum=np.r_[np.sqrt(30.0), 0, 0, np.sqrt(20.0), 0, 0]), "centroidal_momentum"),  # 30 + 20
@@ -123,6 +123,17 @@ def test_each_term_reaches_epsilon_at_its_cutoff(change, term):
     others = {k: v for k, v in b.kernels.items() if k not in (term, "links_in_contact", "postural",
                                                                  "horizontal_com_velocity")}
     assert all(v == pytest.approx(1.0) for v in others.values()), others
+
+
+def test_torque_readings():
+    """Default: the per-joint RMS of tau_step against the 10 Nm cutoff; "norm": the literal ||tau_step||."""
+    m_lit = ideal(joint_torques=np.r_[6.0, 8.0, np.zeros(21)])  # norm 10 Nm, RMS 10 / sqrt(23) Nm
+    literal = rw.push_recovery_reward(m_lit, MASS, torque_reading="norm")
+    assert literal.kernels["joint_torques"] == pytest.approx(EPS, rel=1e-9)
+    rms = rw.push_recovery_reward(m_lit, MASS)
+    assert rms.kernels["joint_torques"] == pytest.approx(EPS ** (1 / 23), rel=1e-9)
+    with pytest.raises(ValueError, match="torque_reading"):
+        rw.push_recovery_reward(m_lit, MASS, torque_reading="max")
 
 
 def test_postural_uses_the_norm_of_the_joint_error():

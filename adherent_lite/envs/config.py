@@ -68,6 +68,7 @@ class PushRecoveryConfig:
     joint_control: str = "damped"
     solver_iterations: int = 10
     reward_epsilon: float = rw.DEFAULT_EPSILON
+    torque_reading: str = "rms"
     render_width: int = 320
     render_height: int = 240
 
@@ -99,6 +100,8 @@ class PushRecoveryConfig:
         if any(kp < 0 or kd < 0 for kp, kd in self.gains.values()):
             raise ValueError(f"gains must be >= 0; got {self.gains}")
         self.push_link = PUSH_LINKS.get(self.push_link, self.push_link)
+        if self.torque_reading not in rw.TORQUE_READINGS:
+            raise ValueError(f"torque_reading must be one of {list(rw.TORQUE_READINGS)}; got {self.torque_reading!r}")
         if self.joint_control not in JOINT_CONTROLS:
             raise ValueError(f"joint_control must be one of {list(JOINT_CONTROLS)}; got {self.joint_control!r}")
 

@@ -236,7 +236,7 @@ class PushRecoveryEnv(gym.Env):
         obs, m = self._observe()
         self._measurements = m
         breakdown = rw.push_recovery_reward(m, self.robot.mass, lip.GRAVITY, self.config.reward_epsilon,
-                                             validate=False)
+                                             validate=False, torque_reading=self.config.torque_reading)
         terminated = bool(m.links_in_contact) or not self._finite
         truncated = (not terminated) and self.time >= self.config.episode_length - 1e-9
         if terminated or truncated:

@@ -32,6 +32,13 @@ Choices the thesis leaves open (documented, configurable where it matters):
 * "Double support" (DS) means both feet touch the ground; every other case (single support or
   flight) counts as SS, so the DS-only (steady-state) rows are then inactive and contribute 0.
 * A foot that does not touch the ground has no CoP: its CoP kernel is 0.
+* **Joint torques** (``torque_reading``). Read literally, the value is the norm over the 23
+  controlled joints of tau_step (Eq. 4.1.11), and with the 10 Nm cutoff that kernel is at epsilon
+  whenever the robot carries its weight: standing still at s_bar_0 (damped simulator) the norm is
+  11.8 Nm, kernel 0.002, and it never rises. The thesis says its cutoffs were tuned so that every
+  kernel is active, so the default reading is ``"rms"``: the norm divided by sqrt(23), the per-joint
+  RMS torque (2.5 Nm standing, kernel 0.76, decreasing as the joints work harder). ``"norm"``
+  keeps the literal reading.
 
 >>> round(rbf_kernel([0.3, 0.4], [0.0, 0.0], cutoff=0.5), 6)    # ||x - x*|| = cutoff -> epsilon
 0.01
@@ -274,15 +281,22 @@ def check_measurements(m: RewardMeasurements) -> RewardMeasurements:
     return dataclasses.replace(m, **values)
 
 
+TORQUE_READINGS = ("rms", "norm")
+"""Readings of the joint-torque value of Table 4.2: per-joint RMS (default) or the literal norm."""
+
+
 def push_recovery_reward(m: RewardMeasurements, mass: float, gravity: float = lip.GRAVITY,
                          epsilon: float = DEFAULT_EPSILON, margin: float = SUPPORT_POLYGON_MARGIN,
-                         validate: bool = True) -> RewardBreakdown:
+                         validate: bool = True, torque_reading: str = "rms") -> RewardBreakdown:
     """Evaluate the 12 components of Table 4.2 and their weighted sum (thesis Eq. 4.1.10).
 
     ``mass`` is the robot's *nominal* mass (the contact-force target and cutoff are m g / 2).
     Terms not active in the current support phase contribute 0 (kernel and weighted value).
     ``validate=False`` skips input checks (the environment's hot path, whose inputs are known good).
+    ``torque_reading``: ``"rms"`` (default) or ``"norm"`` (literal), see the module notes.
     """
+    if torque_reading not in TORQUE_READINGS:
+        raise ValueError(f"torque_reading must be one of {list(TORQUE_READINGS)}; got {torque_reading!r}")
     if validate:
         m = check_measurements(m)
         mass, gravity = as_scalar(mass, "mass"), as_scalar(gravity, "gravity")
@@ -304,7 +318,7 @@ def push_recovery_reward(m: RewardMeasurements, mass: float, gravity: float = li
         return float(x @ x) if x.ndim else float(x * x)
 
     values = {
-        "joint_torques": lambda c: k(sq(m.joint_torques), c),
+        "joint_torques": lambda c: k(sq(m.joint_torques) / (len(m.joint_torques) if torque_reading == "rms" else 1), c),
         "joint_velocities": lambda c: k(sq(m.action), c),
         "postural": lambda c: k(sq(m.joint_positions - m.postural), c),
         "com_projection": lambda c: float(inside),
