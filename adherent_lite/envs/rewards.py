@@ -5,7 +5,7 @@ kernel (Eq. 4.1.5), ``K(x, x*) = exp(-gamma ||x - x*||^2)`` in [0, 1], whose ban
 by a *cutoff* x_c: at distance x_c the kernel equals a small epsilon (Eq. 4.1.8). The total reward is
 the weighted sum of the kernels (Eq. 4.1.10), with boolean components entering as 0/1.
 
-Errata (DESIGN §5), verified against the printed text:
+Errata (docs/architecture.md lists them all), verified against the printed text:
 
 * **Eq. (4.1.7)** prints ``gamma = ln(eps) / x_c^2``. For eps < 1 that bandwidth is negative, so
   ``K = exp(+|gamma| d^2) >= 1`` grows without bound and at d = x_c equals 1/eps, contradicting both

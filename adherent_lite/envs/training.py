@@ -29,7 +29,6 @@ import json
 import os
 import time
 from pathlib import Path
-from types import SimpleNamespace
 
 from adherent_lite.envs.curriculum import Curriculum, target_config
 from adherent_lite.envs.policies import POLICY_FILE, export_ppo, load_push_policy, save_push_policy
@@ -137,9 +136,7 @@ def export_checkpoint(checkpoint_path, out_dir, env_kwargs: dict | None = None) 
     ``train_info.json`` (steps, iterations, summed iteration wall time, seed, settings). No
     environment is built. ``env_kwargs`` (not stored in checkpoints) is recorded in the info as given.
     """
-    import torch
-
-    from adherent_lite.rl import PPO
+    from adherent_lite.rl.checkpoint import atomic_write_bytes, read_state, write_history_csv
     from adherent_lite.rl.policies import RunningMeanStd
 
     src = Path(checkpoint_path)
@@ -150,15 +147,13 @@ def export_checkpoint(checkpoint_path, out_dir, env_kwargs: dict | None = None) 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     ckpt = out / CHECKPOINT_FILE
-    data = src.read_bytes()
     if src.resolve() != ckpt.resolve():
-        tmp = ckpt.with_name(ckpt.name + ".tmp")
-        tmp.write_bytes(data)
-        os.replace(tmp, ckpt)
+        atomic_write_bytes(ckpt, src.read_bytes())
     policy = load_push_policy(ckpt)  # raises ValueError for a file that is not a PPO checkpoint
-    state = torch.load(ckpt, map_location="cpu", weights_only=True)
-    if state.get("format") != "adherent_lite.rl.PPO/1":
-        raise ValueError(f"{src} is a push-policy file, not a PPO checkpoint")
+    try:
+        state = read_state(ckpt)
+    except ValueError as err:
+        raise ValueError(f"{src} is a push-policy file, not a PPO checkpoint") from err
     rms = None
     if state["obs_rms"] is not None:
         rms = RunningMeanStd(int(state["obs_dim"]))
@@ -173,7 +168,7 @@ def export_checkpoint(checkpoint_path, out_dir, env_kwargs: dict | None = None) 
     save_push_policy(out / POLICY_FILE, policy.actor, state["action_low"].numpy(), state["action_high"].numpy(),
                      config["action_mode"], rms,
                      metadata={k: info[k] for k in ("total_timesteps", "seed", "n_envs")})
-    PPO.write_csv(SimpleNamespace(history=history), out / LOG_FILE)  # the trainer's CSV writer, on the saved log
+    write_history_csv(history, out / LOG_FILE)
     (out / INFO_FILE).write_text(json.dumps(info, indent=2, default=str))
     return info
 
