@@ -58,6 +58,7 @@ from adherent_lite.envs.config import (ACTION_REPEAT, AGENT_DT, DEFAULT_GAINS, M
                                        PushRecoveryConfig, postural_configuration)
 from adherent_lite.envs.observation import N_CONTROLLED, normalize_unchecked, observation_bounds
 from adherent_lite.envs.pushes import PUSH_LINKS, Push, sample_push_schedule, uniform_sphere
+from adherent_lite.kinematics import Kinematics
 from adherent_lite.sim import ICubSim
 from adherent_lite.sim.world import GROUND_HALF_EXTENTS, PHYSICS_DT, quiet_output
 
@@ -109,11 +110,10 @@ class PushRecoveryEnv(gym.Env):
         if config.push_link not in self.sim.bodies.links:
             raise ValueError(f"push_link {config.push_link!r} is not a link of the robot; "
                              f"choose an alias {sorted(PUSH_LINKS)} or one of {sorted(self.sim.bodies.links)}")
-        self._pin_data = robot.new_data()
+        self._kinematics = Kinematics.from_robot(robot)
         self._ctrl = robot.joint_indices("controlled")
         self._lower, self._upper = robot.lower_limits.copy(), robot.upper_limits.copy()
         self.postural = postural_configuration(robot)
-        self._sole_ids = [robot.frame_id("l_sole"), robot.frame_id("r_sole")]
         rects = [robot.sole_rectangle(f) for f in ("left", "right")]
         self._sole_centers = [np.array([0.5 * (r.x_min + r.x_max), 0.5 * (r.y_min + r.y_max), r.z, 1.0])
                               for r in rects]
@@ -271,17 +271,10 @@ class PushRecoveryEnv(gym.Env):
         return (*self.sim.state(), self._s_ref.copy())
 
     def _observe(self):
-        import pinocchio as pin
-
-        robot, model, data = self.robot, self.robot.model, self._pin_data
         H, s, nu = self.sim.state()
-        q = robot.q_pin(H, s)
-        hg = pin.computeCentroidalMomentum(model, data, q, robot.v_pin(nu, H))
-        com, v_com = data.com[0].copy(), data.vcom[0].copy()
-        soles = []
-        for fid in self._sole_ids:
-            pin.updateFramePlacement(model, data, fid)
-            soles.append(data.oMf[fid].homogeneous.copy())
+        kin = self._kinematics.update(H, s, nu)
+        com, v_com, hg = kin.com(), kin.com_velocity(), kin.centroidal_momentum()
+        soles = [kin.frame_pose(name) for name in ("l_sole", "r_sole")]
 
         contacts = self.sim.contacts()
         feet = (contacts.left, contacts.right)
@@ -302,7 +295,7 @@ class PushRecoveryEnv(gym.Env):
         m = rw.RewardMeasurements(
             joint_torques=self._tau_abs.copy(), action=self._action.copy(), joint_positions=s[ctrl],
             postural=self.postural[ctrl], com_position=com, com_velocity=v_com,
-            centroidal_momentum=np.concatenate([hg.linear, hg.angular]),
+            centroidal_momentum=hg,
             contact_left=touching[0], contact_right=touching[1], force_left=fz[0], force_right=fz[1],
             cop_left=cops[0], cop_right=cops[1],
             foot_center_left=(soles[0] @ self._sole_centers[0])[:3],

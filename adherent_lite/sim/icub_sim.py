@@ -73,7 +73,7 @@ class ICubSim:
         self.physics_step = 0
         rects = [self.robot.sole_rectangle(f) for f in ct.FEET]
         self._sole_corners = [np.c_[r.corners(), np.ones(4)] for r in rects]
-        self._pin = None
+        self._kinematics = None
 
     # --- episode set-up ---------------------------------------------------------------------------
     @property
@@ -116,13 +116,12 @@ class ICubSim:
 
     def lowest_sole_point(self, H_base, s) -> float:
         """Height (m) of the lowest corner of the two sole rectangles for base pose ``H_base`` and joints ``s``."""
-        import pinocchio as pin
+        if self._kinematics is None:
+            from adherent_lite.kinematics import Kinematics
 
-        if self._pin is None:
-            self._pin = (self.robot.new_data(), [self.robot.frame_id(f) for f in ("l_sole", "r_sole")])
-        data, ids = self._pin
-        pin.framesForwardKinematics(self.robot.model, data, self.robot.q_pin(H_base, s))
-        return min(float((data.oMf[fid].homogeneous @ c.T)[2].min()) for fid, c in zip(ids, self._sole_corners))
+            self._kinematics = Kinematics.from_robot(self.robot)
+        kin = self._kinematics.update(H_base, s)
+        return min(float((kin.frame_pose(f) @ c.T)[2].min()) for f, c in zip(("l_sole", "r_sole"), self._sole_corners))
 
     def set_link_mass_scale(self, scale) -> None:
         """Scale each link's mass and inertia by ``scale`` (33,: base then PyBullet link order); 1 = nominal."""
