@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from adherent_lite.envs import rewards as rw
-from adherent_lite.envs.pushes import PUSH_LINKS
+from adherent_lite.envs.pushes import PUSH_LINKS, PUSH_MAGNITUDE
 from adherent_lite.robots import icub
 from adherent_lite.sim.joint_control import DEFAULT_PD_GAINS, JointControl
 from adherent_lite.sim.world import PHYSICS_DT
@@ -51,7 +51,7 @@ class PushRecoveryConfig:
 
     episode_length: float = 150.0
     pushes: bool = True
-    push_magnitude: float = 200.0
+    push_magnitude: float = PUSH_MAGNITUDE
     push_duration: float = 0.2
     push_mean_interval: float = 5.0
     push_link: str = "root_link"

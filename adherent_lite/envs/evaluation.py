@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from adherent_lite.checks import as_count
+from adherent_lite.checks import as_count, as_rng
 from adherent_lite.envs.push_recovery import PUSH_LINKS, Push, PushRecoveryEnv, sample_push_schedule
 
 
@@ -63,9 +63,10 @@ def _protocol_env(friction, joint_noise_deg, episode_length, env_kwargs) -> Push
 
 
 def _trial_seeds(seed, trials: int) -> list[int]:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise TypeError(f"seed must be an int; got {type(seed).__name__}")
-    return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(int(seed)).spawn(trials)]
+    """One reset seed per trial: independent child streams of ``seed`` (int or Generator)."""
+    if seed is None:
+        raise TypeError("seed must be an int or a numpy.random.Generator; got NoneType (evaluations are seeded)")
+    return [int(g.bit_generator.seed_seq.generate_state(1)[0]) for g in as_rng(seed).spawn(trials)]
 
 
 def _progress(total: int, desc: str, progress):

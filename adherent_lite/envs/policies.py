@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from adherent_lite.budget import data_path
+from adherent_lite.checks import as_rng
 from adherent_lite.envs.observation import N_CONTROLLED, OBSERVATION_SIZE
 
 POLICY_FILE = "push_recovery_policy.pt"
@@ -116,7 +117,7 @@ class GaussianActionNoise:
                 raise ValueError(f"joints must be a non-empty list of controlled joints; unknown {unknown}; "
                                  f"controlled: {controlled}")
             self._mask = np.isin(controlled, joints).astype(float)
-        self._rng = np.random.default_rng(seed)
+        self._rng = as_rng(seed)
 
     def predict(self, obs, deterministic: bool = True) -> np.ndarray:
         a = np.asarray(self.policy.predict(obs, deterministic=True), dtype=np.float64)

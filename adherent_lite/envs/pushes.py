@@ -9,6 +9,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from adherent_lite.checks import as_rng
+
+PUSH_MAGNITUDE = 200.0
+"""Magnitude (N) of the training pushes (§4.1.3: 200 N for 0.2 s)."""
+
 PUSH_LINKS = {"base": "root_link", "chest": "chest", "elbow": "l_elbow_1"}
 """Aliases for the links pushed in §4.3.3: base, chest and (left) elbow. Any PyBullet link name works."""
 
@@ -20,8 +25,7 @@ def uniform_sphere(rng: np.random.Generator, n: int | None = None) -> np.ndarray
     >>> v.shape, bool(np.allclose(np.linalg.norm(v, axis=1), 1.0))
     ((4, 3), True)
     """
-    if not isinstance(rng, np.random.Generator):
-        raise TypeError("rng must be a numpy.random.Generator (e.g. np.random.default_rng(0))")
+    rng = as_rng(rng, "rng")
     shape = (3,) if n is None else (int(n), 3)
     while True:
         v = rng.standard_normal(shape)
@@ -59,7 +63,7 @@ class Push:
         return float(np.linalg.norm(self.force))
 
 
-def sample_push_schedule(rng: np.random.Generator, horizon: float, magnitude: float = 200.0,
+def sample_push_schedule(rng: np.random.Generator, horizon: float, magnitude: float = PUSH_MAGNITUDE,
                          duration: float = 0.2, mean_interval: float = 5.0, link: str = "root_link",
                          first_start: float = 0.0) -> list[Push]:
     """Random pushes over ``[first_start, horizon)`` (§4.1.3): spherical directions, uniform intervals.

@@ -30,6 +30,7 @@ import os
 import time
 from pathlib import Path
 
+from adherent_lite.budget import THESIS_TIMESTEPS
 from adherent_lite.envs.curriculum import Curriculum, target_config
 from adherent_lite.envs.policies import POLICY_FILE, export_ppo, load_push_policy, save_push_policy
 from adherent_lite.envs.push_recovery import PushRecoveryEnv
@@ -44,7 +45,7 @@ def make_env_fn(**env_kwargs):
     return functools.partial(PushRecoveryEnv, **env_kwargs)
 
 
-def train_push_recovery(out_dir, total_timesteps: int = 20_000_000, n_envs: int | None = None, seed: int = 0,
+def train_push_recovery(out_dir, total_timesteps: int = THESIS_TIMESTEPS, n_envs: int | None = None, seed: int = 0,
                         resume: bool = False, env_kwargs: dict | None = None, checkpoint_every: int = 10,
                         progress: bool | None = None, curriculum: Curriculum | bool | None = None,
                         warm_start: dict | None = None, **ppo_overrides):
