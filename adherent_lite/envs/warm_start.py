@@ -80,6 +80,6 @@ def clone_into_actor(actor, obs, actions, epochs: int = 30, lr: float = 1e-3, ba
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
-            total += float(loss) * len(idx)
+            total += float(loss.detach()) * len(idx)
         losses.append(total / len(obs))
     return losses
