@@ -70,7 +70,7 @@ class BlendedLinear(nn.Module):
         n = x.shape[0]
         every = F.linear(x, self.weight.reshape(self.n_experts * self.out_features, self.in_features))
         every = every.reshape(n, self.n_experts, self.out_features) + self.bias  # each expert's W_k x + b_k
-        return torch.einsum("nk,nko->no", theta, every)
+        return (theta.unsqueeze(1) @ every).squeeze(1)  # Σ_k θ_k (W_k x + b_k)
 
     def extra_repr(self) -> str:
         return f"in_features={self.in_features}, out_features={self.out_features}, n_experts={self.n_experts}"
@@ -120,7 +120,7 @@ class MANN(nn.Module):
         """Blending coefficients θ (N, K) of Eq. (5.1.5) for z-scored inputs x (N, input_size)."""
         h = x if self.config["gating_indices"] is None else x.index_select(1, self.gating_index)
         for i, layer in enumerate(self.gating):
-            h = layer(self.dropout(h))
+            h = layer(self.dropout(h) if self.training else h)
             if i < len(self.gating) - 1:
                 h = F.elu(h)
         return torch.softmax(h, dim=1)
@@ -129,7 +129,7 @@ class MANN(nn.Module):
         """MPN output (N, output_size), Eq. (5.1.2), with the experts blended by θ (N, K)."""
         h = x
         for i, layer in enumerate(self.layers):
-            h = layer(self.dropout(h), theta)
+            h = layer(self.dropout(h) if self.training else h, theta)
             if i < len(self.layers) - 1:
                 h = F.elu(h)
         return h
