@@ -132,3 +132,21 @@ def test_standing_posture_picks_the_still_rows():
     V[:3, 5] = [0.5, 0.0]  # rows 0-2 walk
     X[:, LAYOUT.x["V"]] = LAYOUT.flatten(V)
     assert np.allclose(standing_posture(X), 4.0)
+
+
+def test_cli_default_data_is_the_chapter_dataset(tmp_path, monkeypatch):
+    import adherent_lite.mann.dataset as dataset
+    from adherent_lite.cli import main
+    from adherent_lite.mann.model import load_mann
+
+    calls = []
+
+    class Fake:
+        def split(self, name):
+            n = 30 if name == "train" else 6
+            return np.random.default_rng(0).normal(size=(n, 137)), np.zeros((n, 101))
+
+    monkeypatch.setattr(dataset, "build_dataset", lambda **kw: calls.append(kw) or Fake())
+    assert main(["train-mann", "--out", str(tmp_path), "--epochs", "1", "--quiet", "--scale", "0.1"]) == 0
+    assert calls == [{"seed": 0, "scale": 0.1, "progress": False}]
+    assert load_mann(tmp_path / "mann.pt").metadata["data"] == "build_dataset(seed=0, scale=0.1)"

@@ -224,6 +224,16 @@ def standing_posture(X) -> np.ndarray:
     return np.median(X[still if still.any() else slice(None), LAYOUT.x["s_prev"]], axis=0)
 
 
+def _read_features(path) -> dict:
+    """X_train, Y_train (and X_test, Y_test when present) from a features file or a MannDataset file."""
+    with np.load(path) as data:
+        if "test" in data:
+            test = data["test"].astype(bool)
+            return {"X_train": data["X"][~test], "Y_train": data["Y"][~test], "X_test": data["X"][test],
+                    "Y_test": data["Y"][test]}
+        return {k: data[k] for k in ("X_train", "Y_train", "X_test", "Y_test") if k in data}
+
+
 def train_mann_main(argv=None) -> int:
     """``adherent-lite train-mann``: train the MANN on a features file, checkpointing in --out."""
     import argparse
@@ -231,8 +241,11 @@ def train_mann_main(argv=None) -> int:
     import sys
 
     parser = argparse.ArgumentParser(prog="adherent-lite train-mann", description=train_mann_main.__doc__)
-    parser.add_argument("--data", required=True, help=".npz of unnormalized Eq. 5.4.1/5.4.2 features: X_train, "
-                        "Y_train (optionally X_test, Y_test), or a MannDataset file (X, Y, test)")
+    parser.add_argument("--data", default=None, help=".npz of unnormalized Eq. 5.4.1/5.4.2 features: X_train, "
+                        "Y_train (optionally X_test, Y_test), or a MannDataset file (X, Y, test); default: "
+                        "build_dataset(seed=--data-seed, scale=--scale) of adherent_lite.mann.dataset")
+    parser.add_argument("--scale", type=float, default=1.0, help="dataset scale when --data is not given")
+    parser.add_argument("--data-seed", type=int, default=0, help="dataset seed when --data is not given")
     parser.add_argument("--out", required=True, help="run folder: checkpoint.pt, mann.pt, history.json")
     parser.add_argument("--epochs", type=int, default=None, help="default: budget(default=3, full=150)")
     parser.add_argument("--experts", type=int, default=4, help="K (thesis 4)")
@@ -244,13 +257,15 @@ def train_mann_main(argv=None) -> int:
     parser.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
-    with np.load(args.data) as data:
-        if "test" in data:
-            test = data["test"].astype(bool)
-            arrays = {"X_train": data["X"][~test], "Y_train": data["Y"][~test], "X_test": data["X"][test],
-                      "Y_test": data["Y"][test]}
-        else:
-            arrays = {k: data[k] for k in ("X_train", "Y_train", "X_test", "Y_test") if k in data}
+    if args.data is None:
+        from adherent_lite.mann.dataset import build_dataset
+
+        ds = build_dataset(seed=args.data_seed, scale=args.scale, progress=not args.quiet)
+        (X_train, Y_train), (X_test, Y_test) = ds.split("train"), ds.split("test")
+        arrays = {"X_train": X_train, "Y_train": Y_train, "X_test": X_test, "Y_test": Y_test}
+        args.data = f"build_dataset(seed={args.data_seed}, scale={args.scale:g})"
+    else:
+        arrays = _read_features(args.data)
     stride = as_count(args.stride, "--stride")
     start = time.perf_counter()
     model = train_mann(arrays["X_train"][::stride], arrays["Y_train"][::stride], arrays.get("X_test"),
