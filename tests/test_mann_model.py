@@ -94,13 +94,15 @@ def test_predict_applies_the_stored_statistics():
     net = small()
     rng = np.random.default_rng(0)
     xm, xs, ym, ys = rng.normal(size=7), rng.uniform(0.5, 2, 7), rng.normal(size=5), rng.uniform(0.5, 2, 5)
-    xs[2] = 0.0  # a constant feature: divided by 1, not 0
+    xs[2] = 0.0  # a constant input: divided by 1, not 0
+    ys[1] = 0.0  # a constant output: predicted as its mean
     net.set_normalization(xm, xs, ym, ys)
     X = rng.normal(size=(4, 7))
     xs_used = np.where(xs == 0, 1, xs)
     with torch.no_grad():
         z = net(torch.tensor((X - xm) / xs_used, dtype=torch.float64)).numpy()
     assert np.allclose(net.predict(X), z * ys + ym, atol=1e-5)
+    assert np.allclose(net.predict(X)[:, 1], ym[1], atol=1e-5)
     y, theta = net.predict(X[0], return_blending=True)
     assert y.shape == (5,) and theta.shape == (3,)
     net.train()

@@ -143,8 +143,10 @@ class MANN(nn.Module):
     # -- physical units (numpy) ------------------------------------------------------------------
     def set_normalization(self, x_mean, x_std, y_mean, y_std, min_std: float = 1e-6) -> None:
         """Store the z-score statistics (from the training split only). A std below ``min_std``
-        (a constant feature, e.g. the current position p^r, always 0 in the local frame) is set
-        to 1, so that feature passes through centred instead of being divided by zero."""
+        marks a constant feature: an input's (e.g. the current position p^r, always 0 in the local
+        frame) is set to 1, so it passes through centred instead of being divided by zero; an
+        output's (e.g. a joint the data never moves) is set to ``min_std``, so the prediction is
+        its mean and the network's residual on it (trained towards 0) is not scaled up to radians."""
         for name, value, size in (("x_mean", x_mean, self.input_size), ("x_std", x_std, self.input_size),
                                   ("y_mean", y_mean, self.output_size), ("y_std", y_std, self.output_size)):
             arr = as_finite_array(value, name, ndim=(1,))
@@ -153,7 +155,7 @@ class MANN(nn.Module):
             if name.endswith("std"):
                 if np.any(arr < 0):
                     raise ValueError(f"{name} must be >= 0")
-                arr = np.where(arr < min_std, 1.0, arr)
+                arr = np.where(arr < min_std, 1.0 if name == "x_std" else min_std, arr)
             getattr(self, name).copy_(torch.from_numpy(arr.astype(np.float32)))
 
     def normalize_x(self, X: np.ndarray) -> torch.Tensor:
