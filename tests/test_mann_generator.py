@@ -92,8 +92,8 @@ def test_past_window_matches_build_features_of_the_generated_trajectory():
     # step i (making frame i) builds its input around frame i-1 (as the original implementation does)
     for j in (60, 90, frames[-1]):
         x_gen, x_ref = inputs[j], X[np.searchsorted(frames, j)]
-        for block in ("P", "D"):
-            past = lambda v: LAYOUT.points(v[LAYOUT.x[block]])[:6]
+        for block, n in (("P", 6), ("D", 6), ("V", 5)):  # the newest velocity has no next frame yet
+            past = lambda v: LAYOUT.points(v[LAYOUT.x[block]])[:n]
             assert np.allclose(past(x_gen), past(x_ref), atol=1e-9), block
     assert np.ptp(np.unwrap(np.arctan2(*np.array([s.facing_direction for s in gen.states]).T[::-1]))) > 0.05
 

@@ -9,7 +9,10 @@ Each :meth:`TrajectoryGenerator.step` (one 60 Hz frame) does:
 2. **Input** x_i of Eq. (5.4.1) — the past half of the window (frames −50 … 0 of the generated
    motion, :data:`~adherent_lite.mann.features.WINDOW_OFFSETS`) in the current local frame L, the
    blended future half, the future length l and the joint state {s_{i−1}, ṡ_{i−1}} of the
-   previous output. Past velocities are backward differences of the generated ground positions.
+   previous output. Past velocities are central differences of the generated ground positions, as
+   in the features (the current one, with no next frame yet, a backward difference). As in the
+   original implementation, the window is centred on the last generated frame, the one of s_{i−1}
+   (in the training features it is one frame later): the base of frame i needs s_i.
 3. **Network** — blending coefficients θ_i and y_i (the normalization inside the model).
 4. **Stop detection** — if ‖y_i − y_{i−1}‖ < 0.05 (z-scored outputs, so that the threshold does not
    depend on units) the base yaw rate is set to 0: no residual in-place rotation when stopped.
@@ -113,16 +116,15 @@ class TrajectoryGenerator:
         R = _rz(self._yaw) @ BASE_UPRIGHT
         position = self._base.start(R, s0, (0.0, 0.0))
         self._facing_now = self._facing(R, s0)
-        self._history_xy = np.zeros((-PAST[0] + 1, 2))          # ground positions, oldest first
-        self._history_dir = np.tile(self._facing_now, (-PAST[0] + 1, 1))
-        self._history_vel = np.zeros((-PAST[0] + 1, 2))
+        self._history_xy = np.zeros((-PAST[0] + 2, 2))          # ground positions, frames −51 … 0
+        self._history_dir = np.tile(self._facing_now, (-PAST[0] + 2, 1))
         r = WINDOW_OFFSETS.size - CURRENT - 1
         self._future = (np.zeros((r, 2)), np.tile([1.0, 0.0], (r, 1)), np.zeros((r, 2)))  # at rest
         self._joints = (s0, np.zeros_like(s0))
         self._y_prev = None
         self._weights = tuple(joystick.blending_weights(r, tau)[:, None]
                               for tau in (joystick.TAU_P, joystick.TAU_D, joystick.TAU_V))
-        self._past = PAST - PAST[0]
+        self._past = PAST - PAST[0] + 1
         self._u_key = self._u = None
         self.last_input = None
         self._frames, self._inputs = [], []
@@ -160,7 +162,9 @@ class TrajectoryGenerator:
         D, V = np.empty_like(P), np.empty_like(P)
         P[:CURRENT + 1] = (self._history_xy[self._past] - self._history_xy[-1]) @ R
         D[:CURRENT + 1] = self._history_dir[self._past] @ R
-        V[:CURRENT + 1] = self._history_vel[self._past] @ R
+        xy, k = self._history_xy, self._past[:-1]
+        V[:CURRENT] = (xy[k + 1] - xy[k - 1]) @ R / (2 * self._dt)  # central differences, as the features
+        V[CURRENT] = (xy[-1] - xy[-2]) @ R / self._dt              # the newest frame: backward
         P[CURRENT + 1:] = (1 - w_p) * self._future[0] + w_p * u.positions  # Ψ of Eq. (5.4.3)
         d = (1 - w_d) * self._future[1] + w_d * u.directions
         D[CURRENT + 1:] = d / np.sqrt((d * d).sum(1, keepdims=True))
@@ -200,7 +204,6 @@ class TrajectoryGenerator:
         position = self._base.step(R, s)
         facing = self._facing(R)
         xy = position[:2]
-        self._history_vel = np.vstack([self._history_vel[1:], (xy - self._history_xy[-1]) / self._dt])
         self._history_xy = np.vstack([self._history_xy[1:], xy])
         self._history_dir = np.vstack([self._history_dir[1:], facing])
         points = LAYOUT.points
