@@ -10,13 +10,19 @@ from adherent_lite.sim.joint_control import joint_groups
 from adherent_lite.sim.probes import push_response
 
 
-@pytest.fixture(scope="module")
-def standing():
+def standing_sim(settle_steps: int) -> tuple[ICubSim, np.ndarray]:
+    """The nominal robot started at s_bar_0, holding it, after ``settle_steps`` ms."""
     sim = ICubSim()
     s0 = postural_configuration(sim.robot)
     sim.reset(joint_positions=s0)
     sim.set_joint_references(s0)
-    sim.step(1500)
+    sim.step(settle_steps)
+    return sim, s0
+
+
+@pytest.fixture(scope="module")
+def standing():
+    sim, s0 = standing_sim(1500)
     yield sim, s0
     sim.close()
 
@@ -50,11 +56,7 @@ def test_standing_contact_wrenches_balance_gravity_and_zmp_is_under_the_com(stan
 
 
 def test_friction_balances_a_steady_horizontal_force():
-    sim = ICubSim()
-    s0 = postural_configuration(sim.robot)
-    sim.reset(joint_positions=s0)
-    sim.set_joint_references(s0)
-    sim.step(500)
+    sim, _ = standing_sim(500)
     sim.apply_force("root_link", [15.0, -10.0, 0.0], duration=2.0)
     sim.step(1500)
     w = sim.foot_wrenches()

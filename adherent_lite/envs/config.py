@@ -120,13 +120,3 @@ def postural_configuration(robot=None) -> np.ndarray:
         name = robot.joint_names[i]
         s[i] = POSTURAL[name.removeprefix("l_").removeprefix("r_")]
     return s
-
-
-def postural_configuration(robot=None) -> np.ndarray:
-    """s_bar_0 as a (32,) joint vector in ``robot.joint_names`` order (locked joints at 0)."""
-    robot = robot or icub()
-    s = robot.neutral_joints()
-    for i in robot.joint_indices("controlled"):
-        name = robot.joint_names[i]
-        s[i] = POSTURAL[name.removeprefix("l_").removeprefix("r_")]
-    return s
