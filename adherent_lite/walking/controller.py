@@ -24,6 +24,12 @@ ground-truth base estimate does. Without it a foot that lands a few millimetres 
 stays off, and the stance-foot hard task (Eq. 6.1.16, K 7.5) then fights the CoM task: measured,
 on ten 10 cm backward steps, the feet drifted 5 cm from the plan and the commanded CoM 35 cm from
 the measured one (7.5 × 5 cm ≈ 1.0 × 35 cm). Logged quantities are in the world frame.
+
+**Feet in contact hold where they are** (``hold_contacts=True``): their SE(3) target is their
+measured pose with zero velocity, so that a landing error of a few millimetres does not turn the
+stance-foot task into a pull on the CoM task. Measured on 12 forward / 12 left steps at c_v 0.5,
+c_f 0.6 (nominal joystick plan): maximum CoM error 2.3 / 6.4 cm without, 0.5 / 0.5 cm with; maximum
+DCM error 1.7 / 4.1 cm without, 1.6 / 1.8 cm with.
 """
 
 from __future__ import annotations
@@ -70,11 +76,13 @@ class WalkingController:
     ``ground_z`` (the sole frames' height when standing); ``t`` (N,) the control instants (uniform,
     period ``dt``); ``com_height`` the LIP height; ``initial_com`` (3,) the measured CoM at the start;
     ``controlled`` the QP's joint indices, ``lower``/``upper`` the position limits; ``solver`` the QP
-    solver. :meth:`step` maps the measured state at sample k to desired joint velocities.
+    solver; ``hold_contacts`` see the module docstring. :meth:`step` maps the measured state at sample k to desired joint velocities.
     """
 
     def __init__(self, kinematics, steps, t, dt, com_height, initial_com, controlled, lower, upper, *,
-                 ground_z=0.0, gains: Gains = Gains(), qp_gains: QPGains = QPGains(), solver="daqp"):
+                 ground_z=0.0, gains: Gains = Gains(), qp_gains: QPGains = QPGains(), solver="daqp",
+                 hold_contacts=True):
+        self.hold_contacts = bool(hold_contacts)
         self.kin, self.dt, self.t = kinematics, dt, np.asarray(t, float)
         self.ground_z = float(ground_z)
         initial_com = np.asarray(initial_com, float)
@@ -135,7 +143,12 @@ class WalkingController:
         zmp_des = self.dcm_controller.step(dcm, ref.dcm[k], ref.dcm_dot[k])  # Eq. (6.1.7)
         com_dot_cmd = self.zmp_com.step(com[:2], zmp, ref.com[k], ref.com_dot[k], zmp_des)  # Eq. (6.1.9)
         com_cmd = self.zmp_com.com_cmd
-        nu_star = self.qp.solve(self.foot_targets(k), np.r_[com_cmd, self.com_z], np.r_[com_dot_cmd, 0.0],
+        targets = self.foot_targets(k)
+        if self.hold_contacts:  # a foot in contact holds where it is (no pull towards the planned footstep)
+            for i, foot in enumerate(("left", "right")):
+                if self.feet[foot].in_contact[k]:
+                    targets[i] = FootTarget(kin.frame_pose(SOLE_FRAMES[foot]))
+        nu_star = self.qp.solve(targets, np.r_[com_cmd, self.com_z], np.r_[com_dot_cmd, 0.0],
                                 s_ref, s_dot_ref)
         o = self.offset
         log = StepLog(com=com - np.r_[o, 0.0], com_desired=np.r_[com_cmd - o, self.com_z], dcm=dcm - o,
