@@ -4,11 +4,12 @@
   of the trajectory changes, with the planar position and yaw of that foot's sole (flat ground).
   Support switch j at time a_j (foot F_j becomes the support) gives a double support
   [a_j − ds/2, a_j + ds/2): F_j touches down at a_j − ds/2 and the previous support foot lifts off
-  at a_j + ds/2. The trajectory is preceded by ``initial_ds`` seconds of standing.
+  at a_j + ds/2 (F_j itself lifted ds/2 after the trajectory last gave the support to the other
+  foot). The trajectory is preceded by ``initial_ds`` seconds of standing.
   **Merge rule**: a step whose landing lies less than ``min_step`` metres *and* ``min_yaw`` radians
   from that foot's previous contact is not a step (generators step in place when stopping, and the
   support foot may flicker between two nearly coincident feet): the foot stays down and its previous
-  contact is extended. A support shorter than ``2 ds`` is merged the same way (no room for a swing);
+  contact is extended. A swing shorter than ``ds`` is merged the same way;
   the footstep is then the next support switch that passes both tests.
 * :class:`PosturalExtractor` — the **postural extractor**: the 60 Hz joint positions interpolated
   by a C² cubic spline (``scipy.interpolate.CubicSpline``), evaluated at the control instants, with
@@ -71,16 +72,19 @@ def extract_footsteps(t, support_foot, sole_poses, *, ds_duration=0.2, initial_d
 
     contacts = {f: [[*planar(f, 0), 0.0, math.inf]] for f in FEET}  # [position, yaw, t_on, t_off]
     previous = tau[0]  # the last accepted support switch (the start)
+    latest = tau[0]  # the last support switch of the trajectory, accepted or merged
     for i in range(1, len(t)):
         if support[i] == support[i - 1]:
             continue
         foot, a = support[i], tau[i]
         (x, y), yaw = planar(foot, i)
         last = contacts[foot][-1]
+        lift = max(previous, latest if support[i - 1] != foot else previous) + ds / 2
+        latest = a
         tiny = math.hypot(x - last[0][0], y - last[0][1]) < min_step and abs(_wrap(yaw - last[1])) < min_yaw
-        if tiny or a - previous < 2 * ds:
+        if tiny or a - ds / 2 - lift < ds:
             continue  # merged: the foot stays down
-        last[3] = previous + ds / 2  # lift-off once the other foot has taken the support
+        last[3] = lift  # lift-off once the other foot has taken the support
         contacts[foot].append([(x, y), yaw, a - ds / 2, math.inf])
         previous = a
     return [Footstep(f, pos, yaw, t_on, t_off) for f in FEET for pos, yaw, t_on, t_off in contacts[f]]

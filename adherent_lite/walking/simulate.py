@@ -131,7 +131,11 @@ def simulate_walking(script_or_trajectory, duration, speed_scale=0.5, step_scale
     """Walk the simulated iCub along a joystick script or a trajectory for ``duration`` seconds.
 
     ``speed_scale`` c_v and ``step_scale`` c_f in (0, 1] (§6.4.3); ``postural`` "mann" (the source's
-    joints, interpolated) or "fixed" (the initial standing posture); ``seed`` reserved for
+    torso and arm joints, interpolated, blended in from the standing posture during the initial
+    double support; the legs keep the standing posture: measured on a retargeted synthetic forward
+    walk, the source's straighter human knees and hip rolls as leg postural tipped the robot over
+    sideways at the first step, 5.9 s, against 16.1 s with the standing legs) or "fixed" (the
+    initial standing posture); ``seed`` reserved for
     randomized runs (the nominal simulation is deterministic); ``sim`` an :class:`ICubSim` to reuse.
     """
     from adherent_lite.envs.config import postural_configuration
@@ -161,6 +165,8 @@ def simulate_walking(script_or_trajectory, duration, speed_scale=0.5, step_scale
     ctrl = WalkingController(kin, steps, t, CONTROL_DT, com0[2] - ground, com0, robot.joint_indices("controlled"),
                              robot.lower_limits, robot.upper_limits, ground_z=ground, gains=gains, solver=solver)
     use_source = postural == "mann" and extractor is not None
+    upper = np.ones(robot.n_joints)
+    upper[robot.joint_indices("legs")] = 0.0
     s_des, log, failure = s.copy(), [], ""
     standing = H[2, 3]
     for k, tk in enumerate(t):
@@ -168,7 +174,9 @@ def simulate_walking(script_or_trajectory, duration, speed_scale=0.5, step_scale
         start = time.perf_counter()
         if use_source:
             s_ref, s_dot_ref = extractor.at(tk * c_v)
-            s_dot_ref = s_dot_ref * c_v
+            blend = min(tk * c_v / extractor.t[0], 1.0) * upper  # from the standing posture to the source's
+            s_ref = s0 + blend * (s_ref - s0)
+            s_dot_ref = blend * s_dot_ref * c_v
         else:
             s_ref, s_dot_ref = s0, np.zeros_like(s0)
         try:
