@@ -93,9 +93,18 @@ def test_bad_input_names_the_argument(call, error, match):
 def test_short_forward_walk_succeeds():
     """Six+ steps forward at c_v = 0.5, c_f = 0.6 with the fixed postural (the default-mode walk)."""
     script = JoystickScript([(0.0, (0, 0), (1, 0)), (1.0, (1, 0), (1, 0))])
-    res = simulate_walking(script, duration=7.5, speed_scale=0.5, step_scale=0.6, postural="fixed")
+    res = simulate_walking(script, duration=9.0, speed_scale=0.5, step_scale=0.6, postural="fixed")
     assert res.success, res.failure
     assert res.n_steps >= 6
     assert res.error("dcm").max() < 0.08 and res.error("com").max() < 0.02
     assert res.com.shape == (len(res.t), 3) and res.zmp.shape == (len(res.t), 2)
     assert res.joint_positions.shape == res.postural.shape == (len(res.t), 32)
+
+
+def test_plan_step_and_speed_of_a_scaled_plan():
+    """f̄ = c_f f and v̄ = c_v c_f v (Eqs. 6.4.1-6.4.2) measured on the planned footsteps."""
+    from adherent_lite.walking import NOMINAL, plan_step_and_speed
+
+    script = JoystickScript([(0.0, (0, 0), (1, 0)), (1.0, (1, 0), (1, 0)), (12.0, (0, 0), (1, 0))])
+    f, v = plan_step_and_speed(scale_footsteps(nominal_footsteps(script, 6.0, time_scale=0.5), 0.5, 0.6))
+    assert np.isclose(f, 0.6 * NOMINAL["forward"][0]) and np.isclose(v, 0.5 * 0.6 * NOMINAL["forward"][1])

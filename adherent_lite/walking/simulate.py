@@ -63,8 +63,8 @@ class WalkingResult:
 
     @property
     def n_steps(self) -> int:
-        """Number of footsteps after the two initial contacts."""
-        return len(self.footsteps) - 2
+        """Number of footsteps (after the two initial contacts) that touched down within ``t``."""
+        return sum(1 for s in self.footsteps if 0 < s.t_on <= self.t[-1])
 
     @property
     def success(self) -> bool:
