@@ -113,6 +113,21 @@ def test_velocities_match_finite_differences(robot, kin, states):
         np.testing.assert_allclose(kin.centroidal_momentum()[:3], robot.mass * com_dot, atol=1e-8)
 
 
+def test_drift_terms_match_finite_differences(robot, kin, states):
+    """J̇ν and J̇_CoM ν from central differences of the Jacobians along the mixed ν (ν̇ = 0)."""
+    eps = 1e-6
+    for H, s, nu in states[:2]:
+        kin.update(H, s, nu)
+        drift = {f: kin.jacobian_dot_nu(f) for f in ("l_sole", "r_hand", "root_link")}
+        com_drift = kin.com_jacobian_dot_nu()
+        plus = Kinematics.from_robot(robot).update(*integrate_configuration(H, s, nu, eps))
+        minus = Kinematics.from_robot(robot).update(*integrate_configuration(H, s, nu, -eps))
+        for f, value in drift.items():
+            np.testing.assert_allclose(value, (plus.jacobian(f) - minus.jacobian(f)) @ nu / (2 * eps), atol=1e-6)
+        np.testing.assert_allclose(com_drift, (plus.com_jacobian() - minus.com_jacobian()) @ nu / (2 * eps), atol=1e-6)
+        np.testing.assert_allclose(drift["root_link"], 0.0, atol=1e-12)  # [ṗ_B; ω_B] is part of ν, constant
+
+
 def test_left_velocity_input_equals_mixed(kin, states):
     H, s, nu = states[0]
     h_mixed = kin.update(H, s, nu).centroidal_momentum()
@@ -196,7 +211,8 @@ def test_bad_input(robot, states):
     kin.update(H, s)
     with pytest.raises(RuntimeError, match=r"needs the system velocity: call update\(H_base, s, nu\)"):
         kin.com_velocity()
-    for query in (kin.centroidal_momentum, kin.bias_forces, lambda: kin.frame_velocity("l_sole")):
+    for query in (kin.centroidal_momentum, kin.bias_forces, lambda: kin.frame_velocity("l_sole"),
+                  lambda: kin.jacobian_dot_nu("l_sole"), kin.com_jacobian_dot_nu):
         with pytest.raises(RuntimeError, match="needs the system velocity"):
             query()
     with pytest.raises(ValueError, match="unknown frame 'l_sloe'.*'l_sole'"):

@@ -76,7 +76,7 @@ class Kinematics:
         tree = multibody.KinematicTree.from_model(model, joint_names)  # same checks, names and frame list
         self._pin = pin
         self.model = model
-        self.data, self._dynamics_data = model.createData(), model.createData()
+        self.data, self._dynamics_data, self._drift_data = model.createData(), model.createData(), model.createData()
         self.joint_names, self.frame_names = tree.joint_names, tree.frame_names
         self.n_joints, self.mass, self.gravity = tree.n_joints, tree.mass, tree.gravity
         self._frame_index = {n: i for i, n in enumerate(self.frame_names)}
@@ -94,7 +94,7 @@ class Kinematics:
                     self._supports[j, start:start + model.joints[k].nv] = 1.0
         self._q = np.zeros(model.nq)
         self.H_base = self.s = self.nu = None
-        self._cmm = self._mass_matrix = self._joint_poses = None
+        self._invalidate()
 
     @classmethod
     def from_robot(cls, robot) -> Kinematics:
@@ -127,7 +127,7 @@ class Kinematics:
         self._pin.computeJointJacobians(self.model, self.data, q)  # also forward kinematics (oMi)
         self.H_base, self.s, self.nu = H_base, s, nu
         self._T = multibody.base_velocity_map(H_base)  # ᴮν_base = T ν_base
-        self._cmm = self._mass_matrix = self._joint_poses = None
+        self._invalidate()
         return self
 
     def update_joints(self, s) -> Kinematics:
@@ -141,7 +141,7 @@ class Kinematics:
         self._q[7:] = s
         self._pin.computeJointJacobians(self.model, self.data, self._q)
         self.s, self.nu = s, None
-        self._cmm = self._mass_matrix = self._joint_poses = None
+        self._invalidate()
         return self
 
     def _pose(self, H) -> tuple[np.ndarray, np.ndarray]:
@@ -168,6 +168,11 @@ class Kinematics:
         if x.shape == shape and np.isfinite(x).all():
             return x
         return checks.as_array(x, shape, name)  # raises the precise error
+
+    def _invalidate(self) -> None:
+        """Forget what was computed at the previous configuration (set lazily by the queries)."""
+        self._cmm = self._mass_matrix = self._joint_poses = None
+        self._drift_ready = False
 
     def _mixed(self, J: np.ndarray) -> np.ndarray:
         """J T in place for a fresh J acting on ᴮν (``multibody.base_to_representation``, cached T)."""
@@ -315,11 +320,39 @@ class Kinematics:
         """
         representation = multibody.check_system_representation(representation)
         self._require(velocity=True)
-        R, T, nu = self.H_base[:3, :3], self._T, self.nu
-        v = np.concatenate([T @ nu[:6], nu[6:]])
+        v, T_dot_nu = self._left_velocity()
         if representation == "left":
             return np.array(self._pin.nonLinearEffects(self.model, self._dynamics_data, self._q, v))
-        T_dot_nu = np.zeros(6 + self.n_joints)
-        T_dot_nu[:3] = -R.T @ np.cross(nu[3:6], nu[:3])
         h = np.array(self._pin.rnea(self.model, self._dynamics_data, self._q, v, T_dot_nu))
-        return np.concatenate([T.T @ h[:6], h[6:]])  # Tᵀ h
+        return np.concatenate([self._T.T @ h[:6], h[6:]])  # Tᵀ h
+
+    def _left_velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        """(ᴮν = T ν, Ṫ ν = [−ᴵR_Bᵀ(ᴵω_B × ᴵṗ_B); 0; 0]): pinocchio's velocity and, for ν̇ = 0, its rate."""
+        nu = self.nu
+        T_dot_nu = np.zeros(6 + self.n_joints)
+        T_dot_nu[:3] = -self.H_base[:3, :3].T @ np.cross(nu[3:6], nu[:3])
+        return np.concatenate([self._T @ nu[:6], nu[6:]]), T_dot_nu
+
+    # ---- drift terms J̇ν (acceleration-level tasks) ----------------------------------------
+    def _drift(self):
+        """The pinocchio pass with ν̇ = 0 (``pin.centerOfMass(q, v, a)`` also runs forward kinematics
+        with velocities and accelerations), cached until the next update."""
+        self._require(velocity=True)
+        if not self._drift_ready:
+            v, a = self._left_velocity()
+            self._pin.centerOfMass(self.model, self._drift_data, self._q, v, a)
+            self._drift_ready = True
+        return self._drift_data
+
+    def jacobian_dot_nu(self, frame: str) -> np.ndarray:
+        """J̇ν (6,) of a frame's mixed Jacobian: [ᴵp̈_F; ᴵω̇_F] when ν̇ = 0 (Eq. 1.2.24 differentiated), the
+        drift of an acceleration-level task ᴵa_F = J ν̇ + J̇ν. Needs ν in the update.
+        Peer: ``pin.getFrameClassicalAcceleration(..., LOCAL_WORLD_ALIGNED)`` with v̇ = Ṫν."""
+        fid = self._frame_ids[self.frame_index(frame)]
+        data = self._drift()
+        return np.array(self._pin.getFrameClassicalAcceleration(self.model, data, fid, self._pin.LOCAL_WORLD_ALIGNED).vector)
+
+    def com_jacobian_dot_nu(self) -> np.ndarray:
+        """J̇_CoM ν (3,): the CoM acceleration when ν̇ = 0. Needs ν. Peer: ``data.acom[0]`` of
+        ``pin.centerOfMass(model, data, q, v, a)``."""
+        return np.array(self._drift().acom[0])
