@@ -1,5 +1,7 @@
 """MANN input and output features from a retargeted trajectory (thesis §5.4.1, Eqs. 5.4.1–5.4.2).
 
+Taught in ``book/08_mann.ipynb`` (planned; ``adherent-lite chapters`` lists the chapters written so far).
+
 Each sample i of a 60 Hz :class:`~adherent_lite.retarget.RetargetedTrajectory` gives
 
     x_i = {vec(P_i), vec(D_i), vec(V_i), l_i, s_{i-1}, ṡ_{i-1}} ∈ R^137          (Eq. 5.4.1)

@@ -1,5 +1,7 @@
 """Interactive trajectory generation with a trained MANN (thesis §5.4, Fig. 5.2, autoregressive loop).
 
+Taught in ``book/08_mann.ipynb`` (planned; ``adherent-lite chapters`` lists the chapters written so far).
+
 Each :meth:`TrajectoryGenerator.step` (one 60 Hz frame) does:
 
 1. **User input** — the joystick's motion and facing directions become u = {P*, D*, V*}

@@ -2,6 +2,8 @@
 ground-projected base trajectory u = {P*, D*, V*}, and its blending with the network's
 prediction, Eq. (5.4.3).
 
+Taught in ``book/08_mann.ipynb`` (planned; ``adherent-lite chapters`` lists the chapters written so far).
+
 Inputs, both in the robot's local frame L (x forward, y left):
 
 * the **motion direction** m, |m| ≤ 1 (an analog stick: its tilt). (0, 0) asks the robot to stop.

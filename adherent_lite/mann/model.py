@@ -1,5 +1,7 @@
 """Mode-Adaptive Neural Network (thesis §5.1.2, Fig. 5.2) in torch.
 
+Taught in ``book/08_mann.ipynb`` (planned; ``adherent-lite chapters`` lists the chapters written so far).
+
 Two fully connected networks:
 
 * the **gating network** (GN, Eq. 5.1.5) maps the gating input x̂ to K blending coefficients

@@ -1,5 +1,7 @@
 """Reading real mocap clips (CMU conversions) into clean 60 Hz walking for retargeting (thesis §5.2).
 
+Taught in ``book/07_mocap_and_retargeting.ipynb``.
+
 Downloads of the CMU database come in several skeleton conventions (see
 :mod:`adherent_lite.mocap.skeleton_maps`), in centimetres or metres, at 120 or 60 fps, and with
 artefacts of the conversion. :func:`read_mocap_clip` reads any of them the same way:

@@ -1,5 +1,7 @@
 """WBGR segment maps of the BVH skeleton conventions found in CMU-derived downloads (thesis §5.1.1).
 
+Taught in ``book/07_mocap_and_retargeting.ipynb``.
+
 Each map says which joint of a skeleton plays each of the 13 WBGR segments
 (:data:`adherent_lite.mocap.segments.WBGR_SEGMENTS`). A BVH joint's frame moves the bone hanging
 from it, so the thigh is the joint at the hip, the shank the one at the knee, and so on. T8 is the
