@@ -159,8 +159,10 @@ class Kinematics:
             x, d = H.ravel(), (Q.matrix() - R).ravel()
             if math.isfinite(x @ x) and d @ d <= _FAST_ROTATION_TOL2 and H[3].tolist() == _LAST_ROW:
                 return H, Q.coeffs()
-        H = rigid.as_transform(H, "H_base")
-        return H, self._pin.Quaternion(H[:3, :3]).coeffs()
+        H = rigid.as_transform(H, "H_base")  # rotation within ROTATION_TOL: use the nearest unit quaternion
+        Q = self._pin.Quaternion(H[:3, :3])
+        Q.normalize()
+        return H, Q.coeffs()
 
     @staticmethod
     def _vector(x, shape, name: str) -> np.ndarray:
