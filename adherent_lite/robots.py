@@ -192,20 +192,6 @@ class ICub:
 
         return pinocchio_configuration(H_base, self.check_joints(s))
 
-    def v_pin(self, nu_mixed, H_base) -> np.ndarray:
-        """Deprecated: ``adherent_lite.kinematics.pinocchio_velocity(H_base, nu)`` (pose first, the rule of
-        ``docs/architecture.md`` §3), or ``Kinematics.update(H_base, s, nu)`` and its queries.
-
-        Kept, with its old argument order, only until ``envs/push_recovery.py`` moves to ``sim``.
-        """
-        import warnings
-
-        from adherent_lite.kinematics import pinocchio_velocity
-
-        warnings.warn("ICub.v_pin(nu, H) is deprecated; use kinematics.pinocchio_velocity(H, nu)",
-                      DeprecationWarning, stacklevel=2)
-        return pinocchio_velocity(H_base, checks.as_array(nu_mixed, (6 + self.n_joints,), "nu_mixed"))
-
     # --- feet --------------------------------------------------------------------------------
     def _measure_sole(self, foot: str) -> FootRectangle:
         """Read the foot collision box from the URDF and express its bottom face in the sole frame."""

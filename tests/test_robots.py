@@ -201,5 +201,3 @@ def test_pinocchio_configuration_and_velocity_follow_our_conventions(robot):
         robot.q_pin(np.diag([1.0, 1.0, -1.0, 1.0]), np.zeros(32))
     with pytest.raises(ValueError, match="finite"):
         pinocchio_velocity(np.eye(4), np.full(38, np.nan))
-    with pytest.warns(DeprecationWarning, match="pinocchio_velocity"):
-        np.testing.assert_allclose(robot.v_pin(nu, H), pinocchio_velocity(H, nu), atol=0)
