@@ -144,6 +144,43 @@ def test_stops_and_crouch_transitions():
     assert head_x[low].mean() > head_x[up].mean() + 0.1  # leaning forward when crouched
 
 
+def test_crouched_walking_looks_like_people_crouch_walking():
+    """Crouched vs upright walking frames of one clip: knees and hips flex more, the trunk leans
+    forward, the head is lower, steps are shorter and slower; transitions take >= 0.5 s (Table 6.1)."""
+    clip = generate_clip("forward", 120.0, seed=0, crouched=True)
+    m, c, walking = clip.motion, clip.commands.crouch, ~clip.standing
+    low, up = walking & (c > 0.55), walking & (c < 0.05)
+    rel = np.einsum("nba,nbc->nac", m.orientation("LeftUpperLeg"), m.orientation("LeftLowerLeg"))
+    knee = np.degrees(np.arctan2(rel[:, 0, 2], rel[:, 2, 2]))
+    thigh = pelvis_frame(m, m.position("LeftLowerLeg") - m.position("LeftUpperLeg"))
+    hip = np.degrees(np.arctan2(thigh[:, 0], -thigh[:, 2]))
+    trunk = np.degrees(np.arccos(m.orientation("T8")[:, 2, 2]))
+    assert knee[low].mean() > knee[up].mean() + 30 and hip[low].mean() > hip[up].mean() + 20
+    assert trunk[low].mean() > 30 > 15 > trunk[up].mean()
+    head = m.position("Head")[:, 2]
+    assert head[up].mean() - head[low].mean() > 0.2  # the robot's head then drops ~0.15 m (test_mann_head)
+    steps = clip.footsteps
+    t = np.array([s["t"] for s in steps])
+    gap = np.linalg.norm(np.diff([[s["x"], s["y"]] for s in steps], axis=0), axis=1)
+    frame = np.minimum((t[1:] * 60).astype(int), m.n_frames - 1)
+    bout = np.diff(t) < 1.0
+    for crouched in (c[frame] > 0.55, c[frame] < 0.05):
+        assert (bout & crouched).sum() >= 20
+    short, long_ = (gap[bout & sel].mean() for sel in (c[frame] > 0.55, c[frame] < 0.05))
+    assert short < 0.9 * long_
+    speed = np.linalg.norm(clip.commands.velocity, axis=1)
+    assert speed[low].mean() < 0.85 * speed[up].mean()
+    # every change of crouch level takes >= 0.5 s from 10 % to 90 % of the way (thesis §6.3.2)
+    moving = np.abs(np.diff(c)) > 1e-4
+    runs = np.split(np.flatnonzero(moving), np.flatnonzero(np.diff(np.flatnonzero(moving)) > 1) + 1)
+    assert len(runs) >= 6
+    for run in runs:
+        a, b = c[run[0]], c[run[-1] + 1]
+        f = (c[run[0]:run[-1] + 2] - a) / (b - a)
+        if abs(b - a) > 0.3 and np.all(np.diff(f) > -1e-9):  # one monotonic transition
+            assert (np.argmax(f >= 0.9) - np.argmax(f >= 0.1)) / 60.0 >= 0.5
+
+
 def test_directions_of_travel(clips):
     def travel(kind):
         m = clips[kind].motion

@@ -71,6 +71,13 @@ transition rate is near that of Table 6.1 (measured rates in the module docstrin
 STICK_TAU = 0.35
 """Time constant of each of the two cascaded low-pass filters on velocity and yaw rate, s: a
 critically damped response that reaches a new command in about a second, like a thumb on a stick."""
+CROUCH_SLOWER = 0.3
+"""Relative slowing of the commanded planar velocity at full crouch: crouched walking is slower
+(chosen). With :data:`~adherent_lite.mocap.synth.gait.CROUCH_SHORTER_STEPS`, measured on a 120 s
+crouched forward clip, seed 0, crouched vs upright walking: 0.59 vs 0.76 m/s, 0.44 vs 0.55 m between
+consecutive footprints, 85 vs 88 steps/min (before these two constants, which replaced a 15 %
+lengthening of the step period: 0.78 vs 0.78 m/s, 0.62 vs 0.56 m, 79 vs 87 steps/min, i.e. longer
+crouched steps)."""
 CROUCH_TAU = 0.45
 """Time constant of the crouch-level filters, s: a crouch transition takes about a step cycle or two."""
 DEADZONE_V = 0.08
@@ -176,4 +183,5 @@ def joystick_commands(kind: str, duration: float, rng: np.random.Generator, fps:
     vel = _deadzone(np.stack([_lowpass(vel[:, i], STICK_TAU, dt) for i in range(2)], axis=1), DEADZONE_V)
     yaw = _deadzone(_lowpass(yaw, STICK_TAU, dt), DEADZONE_W)
     crouch_level = np.clip(_lowpass(crouch_level, CROUCH_TAU, dt), 0.0, 1.0)
+    vel *= 1.0 - CROUCH_SLOWER * crouch_level[:, None]
     return Commands(t=t, velocity=vel, yaw_rate=yaw, crouch=crouch_level, kind=kinds.astype(str))

@@ -48,9 +48,11 @@ STEP_PERIOD = (0.5, 0.8)
 from slow to brisk (Perry & Burnfield 2010: about 100–120 steps/min at comfortable speed)."""
 IN_PLACE_PERIOD = 0.7
 """Step period when stepping in place or turning on the spot, s (86 steps/min): chosen, a relaxed pace."""
-CROUCH_SLOWDOWN = 0.15
-"""Relative lengthening of the step period at full crouch: chosen so that crouched walking is a
-little slower (measured, seed 0: 85 steps/min on a 3.8 min crouched forward clip, 89 on an 8.2 min upright one)."""
+CROUCH_SHORTER_STEPS = 0.2
+"""Relative shortening of the walk ratio at full crouch: with bent knees people take shorter steps
+(and, with :data:`~adherent_lite.mocap.synth.commands.CROUCH_SLOWER`, walk slower at a similar
+cadence). Chosen; the measured steps are at :data:`~adherent_lite.mocap.synth.commands.CROUCH_SLOWER`
+(``tests/test_mocap_synth.py`` checks that crouched steps are shorter and slower)."""
 DOUBLE_SUPPORT = 0.2
 """Double-support share of each step at and above :data:`NORMAL_SPEED`: about 10 % of the gait cycle
 at each of its two double supports, i.e. 20 % of each step, at normal speed (Perry & Burnfield 2010)."""
@@ -116,12 +118,12 @@ def step_timing(v: np.ndarray, crouch: float) -> tuple[float, float]:
     walk_ratio = WALK_RATIO if v[0] >= -MOVING_SPEED else WALK_RATIO_BACKWARD
     if abs(v[1]) > abs(v[0]):
         walk_ratio = WALK_RATIO_SIDE
+    walk_ratio *= 1.0 - CROUCH_SHORTER_STEPS * crouch
     if speed > MOVING_SPEED:
         length = np.sqrt(walk_ratio * 60.0 * speed)  # L = walk_ratio · cadence and cadence = 60 v / L
         T = float(np.clip(length / speed, *STEP_PERIOD))
     else:
         T = IN_PLACE_PERIOD
-    T *= 1.0 + CROUCH_SLOWDOWN * crouch
     beta = DOUBLE_SUPPORT + DOUBLE_SUPPORT_SLOW * float(np.clip(1.0 - speed / NORMAL_SPEED, 0.0, 1.0))
     return T, beta
 

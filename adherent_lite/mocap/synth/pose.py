@@ -7,7 +7,9 @@ of a :class:`~adherent_lite.mocap.synth.gait.Gait` and builds every segment of t
 * pelvis: horizontally, a zero-phase Gaussian smoothing of a ZMP-like reference that sits under the
   stance foot and moves across in double support (the lateral sway toward the stance leg);
   vertically, as high as the legs allow below a nominal height (the double-support dip, the "bob"),
-  lowered by the crouch level; yaw follows the feet with a rotation toward the swinging leg, roll
+  lowered by the crouch level (a crouch also sets the hips back and leans the trunk forward, and
+  :mod:`~adherent_lite.mocap.synth.commands` and :mod:`~adherent_lite.mocap.synth.gait` make its
+  steps slower and shorter); yaw follows the feet with a rotation toward the swinging leg, roll
   drops on the swing side;
 * legs by analytic two-link inverse kinematics (knee in the plane of the foot direction); spine
   interpolating from the pelvis to a counter-rotating, slightly leaning thorax; a steady head that
@@ -59,8 +61,14 @@ PELVIS_ROLL = 0.06
 ±4–5° (Saunders et al. 1953); measured ±2.9° after smoothing."""
 ROLL_SIGMA = 0.04
 """Light smoothing of the pelvis roll (and of the thorax's compensation of it)."""
-PELVIS_PITCH = (0.03, 0.25)
+PELVIS_PITCH = (0.03, 0.20)
 """Forward pelvis tilt upright, and its increase at full crouch (chosen by eye)."""
+CROUCH_HIPS_BACK = 0.15
+"""How far the pelvis sits back behind the support point at full crouch, m at scale 1: people crouch
+by folding at the hips with the hips behind the feet and the trunk leaning forward over them, so
+the thighs tilt more than the shanks (whose forward tilt the ankle's dorsiflexion limits). Chosen
+with :data:`CROUCH_DROP` and :data:`THORAX_LEAN` to match the retargeted head of thesis Table 6.4
+(``mann.head``; the numbers are at :data:`CROUCH_DROP`)."""
 
 # --- pelvis height -----------------------------------------------------------------------------------
 KNEE_SOFTENING = (0.002, 0.006)
@@ -69,9 +77,15 @@ near full extension the knee angle is very sensitive to height (2 mm of drop ben
 millimetres keep the stance knee softly bent as in people (measured: 9° at the 2nd percentile of the
 knee angle, 74° at its peak in swing; people flex about 5–20° in stance and 60° in swing, Perry &
 Burnfield, "Gait Analysis", 2010)."""
-CROUCH_DROP = 0.14
-"""Pelvis drop at full crouch: chosen so that a full crouch lowers the pelvis by about 15 % of its
-standing height (0.92 m), a crouched walk rather than a squat."""
+CROUCH_DROP = 0.26
+"""Pelvis drop at full crouch, m at scale 1 (28 % of the 0.92 m standing pelvis height: a deep
+crouched walk, not a squat). Chosen with :data:`CROUCH_HIPS_BACK` and the crouch share of
+:data:`THORAX_LEAN` so that, retargeted onto iCub v2.7, the head of crouched walking is as much
+lower and further forward than upright as in thesis Table 6.4 (0.150 m and 0.115 m). Measured on a
+30 s crouched forward clip, seed 0, crouch level 0.78 on average (:func:`adherent_lite.mann.head.head_statistics`):
+0.150 m and 0.117 m; before this tuning (drop 0.14, no hips back, crouch lean 0.40, pelvis tilt
+0.25) 0.058 m and 0.024 m. On the robot part of the drop is lost to the ankle pitch limit (−35°),
+which the crouched stance reaches in about 40 % of its frames."""
 LEG_REACH = 0.997
 """Fraction of the full leg length (thigh + shank) the hip may be from the ankle: keeps the knee just
 off full extension, where the two-link IK is singular (no frame of the tests' clips is clipped)."""
@@ -81,8 +95,10 @@ bob of a few centimetres (measured: 8.6 cm from the 5th to the 95th percentile, 
 about 5 cm of people, Saunders et al. 1953; ``tests/test_mocap_synth.py`` allows 2–10 cm)."""
 
 # --- thorax, spine, head -------------------------------------------------------------------------------
-THORAX_LEAN = (0.05, 0.03, 0.40)
-"""Forward lean of the thorax: upright at rest, extra per m/s of speed (up to 1.5 m/s), extra at full crouch (chosen)."""
+THORAX_LEAN = (0.05, 0.03, 0.90)
+"""Forward lean of the thorax: upright at rest, extra per m/s of speed (up to 1.5 m/s), extra at full
+crouch (chosen with :data:`CROUCH_DROP`: at the mean crouch level 0.78 the trunk leans about 43°,
+the torso ~30° on the pelvis)."""
 THORAX_COUNTER = 0.2
 """Thorax yaw against the pelvis per metre of fore-aft ankle separation, rad/m: the shoulders turn
 opposite to the pelvis in walking (chosen by eye; measured thorax-pelvis yaw ±12.5°)."""
@@ -233,12 +249,13 @@ def synthesize(commands: Commands, rng: np.random.Generator, height: float = 1.7
     centre = [ankle[s][:, :2] + np.einsum("nab,b->na", _rz(gait.yaw[s])[:, :2, :2], [FOOT_CENTRE * k, 0.0])
               for s in (0, 1)]
     zmp = gait.weight[0][:, None] * centre[0] + gait.weight[1][:, None] * centre[1]
-    pelvis_xy = _gauss(zmp, SWAY_SIGMA, fps)
     mean_yaw = np.angle(np.exp(1j * (gait.yaw[0] - TOE_OUT)) + np.exp(1j * (gait.yaw[1] + TOE_OUT)))
     heading = _gauss(np.unwrap(mean_yaw), HEADING_SIGMA, fps)
+    crouch = commands.crouch
+    back = CROUCH_HIPS_BACK * k * crouch  # crouching sits the hips back over the heels
+    pelvis_xy = _gauss(zmp, SWAY_SIGMA, fps) - back[:, None] * np.stack([np.cos(heading), np.sin(heading)], 1)
     rel = np.einsum("nba,nb->na", _rz(heading)[:, :2, :2], ankle[0][:, :2] - ankle[1][:, :2])
     fore_aft = _gauss(rel[:, 0], FORE_AFT_SIGMA, fps) / k  # left ankle ahead of the right, m (scale 1)
-    crouch = commands.crouch
     pelvis_yaw = heading - PELVIS_YAW_GAIN * fore_aft  # the hip of the forward leg leads
     pelvis_roll = -PELVIS_ROLL * (gait.swing_bump[0] - gait.swing_bump[1])
     pelvis_pitch = PELVIS_PITCH[0] + PELVIS_PITCH[1] * crouch
