@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from adherent_lite.mann import features as F
-from adherent_lite.mann.features import LAYOUT, WINDOW_TIMES, build_features, feature_frames, feature_layout
+from adherent_lite.mann.features import (HEAD_LAYOUT, LAYOUT, WINDOW_OFFSETS, WINDOW_TIMES, build_features,
+                                         feature_frames, feature_layout)
 from adherent_lite.retarget.trajectory import RetargetedTrajectory
 from adherent_lite.rigid import axis_rotation
 
@@ -151,6 +152,70 @@ def test_mirrored_trajectory_gives_mirrored_features(clips, robot):
     np.testing.assert_allclose(m["xs_prev"], b["xs_prev"][:, perm] * sign, atol=2e-3)
 
 
+# --- the crouching head block (thesis Eqs. 6.3.1/6.3.2) -------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def head_features(clips):
+    """(X, Y) with the head block of the clip and of its mirror, and the plain (X, Y) of the clip."""
+    return build_features(clips[0], head=True), build_features(clips[1], head=True), build_features(clips[0])
+
+
+def test_head_layout_adds_the_h_block_in_front():
+    assert (HEAD_LAYOUT.input_size, HEAD_LAYOUT.output_size) == (161, 113)
+    assert (LAYOUT.input_size, LAYOUT.output_size) == (137, 101) and "H" not in LAYOUT.x
+    assert HEAD_LAYOUT.x["H"] == slice(0, 24) and HEAD_LAYOUT.y["H"] == slice(0, 12)
+    for plain, head, shift in ((LAYOUT.x, HEAD_LAYOUT.x, 24), (LAYOUT.y, HEAD_LAYOUT.y, 12)):
+        assert list(head) == ["H", *plain]
+        for name, sl in plain.items():
+            assert head[name] == slice(sl.start + shift, sl.stop + shift)
+    layout = feature_layout(head=True)
+    assert len(set(layout.input_names)) == 161 and len(set(layout.output_names)) == 113
+    assert layout.input_names[:2] == ("H_x[-0.833s]", "H_x[-0.667s]") and layout.input_names[12] == "H_z[-0.833s]"
+    assert layout.output_names[11] == "H_z[+1.000s]" and layout.input_names[24:] == feature_layout().input_names
+
+
+def test_head_option_only_adds_the_h_block(head_features):
+    (X, Y), _, (X0, Y0) = head_features
+    assert X.shape == (len(X0), 161) and Y.shape == (len(Y0), 113)
+    np.testing.assert_array_equal(X[:, 24:], X0)
+    np.testing.assert_array_equal(Y[:, 12:], Y0)
+    H, H1 = LAYOUT.points(X[:, HEAD_LAYOUT.x["H"]]), LAYOUT.points(Y[:, HEAD_LAYOUT.y["H"]])
+    np.testing.assert_array_equal(H1[:-1], H[1:, 6:])  # y's window is the future of the next sample's
+
+
+def test_head_block_is_the_head_frame_by_pinocchio(robot, clips, head_features):
+    from adherent_lite.kinematics import PinocchioKinematics
+
+    traj, (X, Y) = clips[0], head_features[0]
+    kin = PinocchioKinematics.from_robot(robot)
+    frames = feature_frames(traj.n_frames)
+    for n in (0, len(frames) // 2, len(frames) - 1):
+        for j, offset in enumerate(WINDOW_OFFSETS):
+            f = frames[n] + offset
+            H_B = traj.base_poses[f]
+            x_h = kin.forward_kinematics(H_B, traj.joint_positions[f], "head")[:3, 3]
+            expected = [(np.linalg.inv(H_B) @ np.r_[x_h, 1.0])[0], x_h[2]]
+            np.testing.assert_allclose(LAYOUT.points(X[n, HEAD_LAYOUT.x["H"]])[j], expected, atol=1e-10)
+    assert np.all(X[:, HEAD_LAYOUT.x["H"]][:, 12:] > 0.7)  # an upright head at ~0.86 m
+
+
+def test_head_block_is_invariant_to_a_rigid_planar_motion(clips, head_features):
+    traj = clips[0]
+    G = np.eye(4)
+    G[:3, :3], G[:3, 3] = axis_rotation("z", -2.4), [-5.0, 11.0, 0.0]
+    moved = replace(traj, base_poses=G @ traj.base_poses, contact_points=traj.contact_points @ G[:3, :3].T + G[:3, 3])
+    X1, Y1 = build_features(moved, head=True)
+    np.testing.assert_allclose(X1, head_features[0][0], atol=1e-9)
+    np.testing.assert_allclose(Y1, head_features[0][1], atol=1e-9)
+
+
+def test_mirrored_trajectory_has_the_same_head_block(head_features):
+    (X, Y), (Xm, Ym), _ = head_features
+    np.testing.assert_allclose(Xm[:, HEAD_LAYOUT.x["H"]], X[:, HEAD_LAYOUT.x["H"]], atol=3e-3)
+    np.testing.assert_allclose(Ym[:, HEAD_LAYOUT.y["H"]], Y[:, HEAD_LAYOUT.y["H"]], atol=3e-3)
+
+
 def test_facing_direction_uses_base_minus_x_and_chest_plus_z():
     R_B = axis_rotation("z", 0.3) @ R_ICUB_FORWARD
     R_T = axis_rotation("z", 0.3) @ np.array([[0, 0, 1], [0, 1, 0], [-1, 0, 0.0]])
@@ -204,6 +269,8 @@ def test_bad_input_gives_clear_errors():
     with pytest.raises(ValueError, match="at least 112 frames"):
         build_features(short)
     build_features(planar_trajectory(np.zeros((112, 2)), np.zeros(112)))  # exactly enough: one sample
+    with pytest.raises(TypeError, match="head must be True or False"):
+        build_features(good, head="yes")
     with pytest.raises(ValueError, match="60 Hz"):
         build_features(planar_trajectory(np.zeros((N, 2)), np.zeros(N), fps=120))
     nan = planar_trajectory(np.zeros((N, 2)), np.zeros(N))

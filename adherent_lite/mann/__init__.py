@@ -12,14 +12,17 @@ from __future__ import annotations
 import importlib
 
 from adherent_lite.mann.dataset import REAL_CLIPS, ClipInfo, MannDataset, build_dataset
-from adherent_lite.mann.features import (LAYOUT, WINDOW_OFFSETS, WINDOW_TIMES, FeatureLayout, build_features,
-                                         chest_rotations, facing_directions, feature_frames, feature_layout,
-                                         future_length, planar_rotation, signed_angle, to_local, to_world)
+from adherent_lite.mann.features import (HEAD_LAYOUT, LAYOUT, WINDOW_OFFSETS, WINDOW_TIMES, FeatureLayout,
+                                         build_features, chest_rotations, facing_directions, feature_frames,
+                                         feature_layout, future_length, planar_rotation, signed_angle, to_local,
+                                         to_world)
+from adherent_lite.mann.head import head_features, head_positions, head_statistics
 
 __all__ = [
     "build_features",
     "FeatureLayout",
     "LAYOUT",
+    "HEAD_LAYOUT",
     "WINDOW_OFFSETS",
     "WINDOW_TIMES",
     "feature_layout",
@@ -31,6 +34,9 @@ __all__ = [
     "to_world",
     "future_length",
     "signed_angle",
+    "head_features",
+    "head_positions",
+    "head_statistics",
     "build_dataset",
     "MannDataset",
     "ClipInfo",

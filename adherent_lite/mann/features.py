@@ -30,14 +30,21 @@ trajectory of N frames therefore gives N − 111 samples, for frames i = 50 .. N
 vec(·) vectorizes the 2×k matrix P_i = [p^1 ... p^k] by rows (thesis): first the 12 local x, then
 the 12 local y; :data:`LAYOUT` hides the order from callers.
 
+Crouching (thesis §6.3.2). ``build_features(trajectory, head=True)`` prepends the head block H of
+Eqs. (6.3.1)/(6.3.2): h = [ᴮx_hˣ, ᴵx_hᶻ] (:mod:`adherent_lite.mann.head`: the ``head`` frame's x in
+the base frame of the same instant, and its height in the world) at the 12 window points in x and
+at the 6 future points of the window of i+1 in y, vec'd by rows like P. Neither coordinate is
+expressed in L. Inputs become 161 and outputs 113, laid out as :data:`HEAD_LAYOUT`
+(``x = {H, P, D, V, l, s_prev, s_dot_prev}``, ``y = {H, P, D, V, s, s_dot, yaw_rate}``).
+
 Where the published code of the 2021 ADHERENT paper (``ami-iit/paper_viceconte_2021_ral_adherent``,
 50 Hz, 103 outputs) differs from the thesis text, this module follows the text: that code
 interleaves x, y point by point; its l sums the whole window, not the future half; its yaw rate
 turns the ground base direction rather than the facing direction; its velocities are backward
 differences.
 
->>> LAYOUT.input_size, LAYOUT.output_size
-(137, 101)
+>>> LAYOUT.input_size, LAYOUT.output_size, HEAD_LAYOUT.input_size, HEAD_LAYOUT.output_size
+(137, 101, 161, 113)
 >>> LAYOUT.x["P"], LAYOUT.y["yaw_rate"]
 (slice(0, 24, None), slice(100, 101, None))
 >>> WINDOW_OFFSETS.tolist()
@@ -87,16 +94,26 @@ class FeatureLayout:
 
     ``x`` maps ``P, D, V, l, s_prev, s_dot_prev`` and ``y`` maps ``P, D, V, s, s_dot, yaw_rate`` to
     slices. A window block is its local x coordinates, then its local y coordinates
-    (:meth:`points` turns it into (..., n, 2) points and :meth:`flatten` back).
+    (:meth:`points` turns it into (..., n, 2) points and :meth:`flatten` back). With ``head`` both
+    start with the head block ``H`` of Eqs. (6.3.1)/(6.3.2) (x 161, y 113; its "points" are
+    [ᴮx_hˣ, ᴵx_hᶻ]).
     """
 
     joint_names: tuple[str, ...] = ()
-    x: dict = field(default_factory=lambda: _block_slices(
-        [("P", 2 * N_POINTS), ("D", 2 * N_POINTS), ("V", 2 * N_POINTS), ("l", 1), ("s_prev", N_JOINTS),
-         ("s_dot_prev", N_JOINTS)]))
-    y: dict = field(default_factory=lambda: _block_slices(
-        [("P", 2 * (N_POINTS - CURRENT - 1)), ("D", 2 * (N_POINTS - CURRENT - 1)),
-         ("V", 2 * (N_POINTS - CURRENT - 1)), ("s", N_JOINTS), ("s_dot", N_JOINTS), ("yaw_rate", 1)]))
+    head: bool = False
+    x: dict = field(init=False)
+    y: dict = field(init=False)
+
+    def __post_init__(self):
+        n_future = N_POINTS - CURRENT - 1
+        x = [("P", 2 * N_POINTS), ("D", 2 * N_POINTS), ("V", 2 * N_POINTS), ("l", 1), ("s_prev", N_JOINTS),
+             ("s_dot_prev", N_JOINTS)]
+        y = [("P", 2 * n_future), ("D", 2 * n_future), ("V", 2 * n_future), ("s", N_JOINTS), ("s_dot", N_JOINTS),
+             ("yaw_rate", 1)]
+        if self.head:
+            x, y = [("H", 2 * N_POINTS)] + x, [("H", 2 * n_future)] + y
+        object.__setattr__(self, "x", _block_slices(x))
+        object.__setattr__(self, "y", _block_slices(y))
 
     @property
     def input_size(self) -> int:
@@ -127,8 +144,9 @@ class FeatureLayout:
         joints = self.joint_names or tuple(f"joint{j}" for j in range(N_JOINTS))
         names = []
         for block in blocks:
-            if block in ("P", "D", "V"):
-                names += [f"{block}_{axis}[{t:+.3f}s]" for axis in "xy" for t in window_times]
+            if block in ("H", "P", "D", "V"):
+                names += [f"{block}_{axis}[{t:+.3f}s]" for axis in ("xz" if block == "H" else "xy")
+                          for t in window_times]
             elif block in ("l", "yaw_rate"):
                 names.append(block)
             else:
@@ -137,24 +155,26 @@ class FeatureLayout:
 
     @property
     def input_names(self) -> tuple[str, ...]:
-        """137 names such as ``P_x[-0.833s]``, ``l``, ``s_prev[l_hip_pitch]``."""
+        """137 (161) names such as ``P_x[-0.833s]``, ``l``, ``s_prev[l_hip_pitch]`` (``H_z[+1.000s]``)."""
         return self._names(self.x, WINDOW_TIMES)
 
     @property
     def output_names(self) -> tuple[str, ...]:
-        """101 names; window times of y are relative to t_{i+1}."""
+        """101 (113) names; window times of y are relative to t_{i+1}."""
         return self._names(self.y, WINDOW_TIMES[FUTURE])
 
 
 LAYOUT = FeatureLayout()
 """The layout of the thesis features (joint names filled in by :func:`feature_layout`)."""
+HEAD_LAYOUT = FeatureLayout(head=True)
+"""The layout with the crouching head block, Eqs. (6.3.1)/(6.3.2): 161 inputs, 113 outputs."""
 
 
-def feature_layout(robot=None) -> FeatureLayout:
-    """:data:`LAYOUT` with the robot's joint names (default iCub v2.7) in the feature names."""
+def feature_layout(robot=None, head: bool = False) -> FeatureLayout:
+    """:data:`LAYOUT` (``head``: :data:`HEAD_LAYOUT`) with the robot's joint names (default iCub v2.7)."""
     from adherent_lite.robots import icub
 
-    return FeatureLayout(joint_names=tuple((robot or icub()).joint_names))
+    return FeatureLayout(joint_names=tuple((robot or icub()).joint_names), head=bool(head))
 
 
 # -------------------------------------------------------------------------------------------------
@@ -267,13 +287,16 @@ def _check_trajectory(trajectory):
         raise ValueError(f"trajectory must have {N_JOINTS} joints; got {trajectory.joint_positions.shape[1]}")
 
 
-def build_features(trajectory, robot=None) -> tuple[np.ndarray, np.ndarray]:
+def build_features(trajectory, robot=None, head: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """X (N−111, 137) and Y (N−111, 101), unnormalized, of Eqs. (5.4.1)/(5.4.2) (module docstring).
 
     ``trajectory`` is a 60 Hz :class:`~adherent_lite.retarget.RetargetedTrajectory` of N ≥ 112
     frames; ``robot`` (default iCub v2.7) gives the chest orientation. Row n is sample
-    i = :func:`feature_frames` (N)[n]; the column layout is :data:`LAYOUT`.
+    i = :func:`feature_frames` (N)[n]; the column layout is :data:`LAYOUT`. ``head=True`` adds the
+    crouching head block of Eqs. (6.3.1)/(6.3.2): X (N−111, 161), Y (N−111, 113), :data:`HEAD_LAYOUT`.
     """
+    if not isinstance(head, (bool, np.bool_)):
+        raise TypeError(f"head must be True or False; got {head!r}")
     _check_trajectory(trajectory)
     H, S, S_dot, t = trajectory.base_poses, trajectory.joint_positions, trajectory.joint_velocities, trajectory.t
     ground = H[:, :2, 3]
@@ -294,4 +317,10 @@ def build_features(trajectory, robot=None) -> tuple[np.ndarray, np.ndarray]:
     P1, D1, V1 = window(frames + 1, FUTURE)
     yaw_rate = signed_angle(facing[frames - 1], facing[frames]) / (t[frames] - t[frames - 1])
     Y = np.concatenate([flat(P1), flat(D1), flat(V1), S[frames], S_dot[frames], yaw_rate[:, None]], axis=1)
+    if head:
+        from adherent_lite.mann.head import head_features
+
+        h = head_features(trajectory, robot)
+        X = np.concatenate([flat(h[frames[:, None] + WINDOW_OFFSETS]), X], axis=1)
+        Y = np.concatenate([flat(h[frames[:, None] + 1 + WINDOW_OFFSETS[FUTURE]]), Y], axis=1)
     return X, Y
