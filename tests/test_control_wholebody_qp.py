@@ -137,3 +137,12 @@ def test_bad_construction(setup):
         make_qp(setup, "gurobi")
     with pytest.raises(ValueError, match="frame"):
         make_qp(setup, torso_frame="no_such_frame")
+
+
+def test_daqp_solves_a_qp_whose_hessian_has_no_base_cost(setup):
+    """Without the torso task the base block of P is only the regularization: still solved, as cvxpy does."""
+    qp = make_qp(setup, "daqp", gains=QPGains(torso_weight=0.0))
+    targets = random_targets(setup, as_rng(4))
+    x = qp.solve(*targets)[qp.columns]
+    status, x_ref = oracle(*qp.build(*targets))
+    assert status == "optimal" and np.abs(x - x_ref).max() < 1e-4

@@ -14,7 +14,9 @@ x = [ᴵṗ_B; ᴵω_B; ṡ_c] (6 + n_c); every other joint keeps zero velocity.
   (s_min − s)/dt ≤ ṡ ≤ (s_max − s)/dt.
 
 The QP of Eq. (6.2.2), min ½ xᵀ P x + qᵀ x s.t. A x = b, l ≤ x_s ≤ u, with P = 2 Σ JᵀΛJ (plus
-``regularization`` · I so that dense active-set solvers see a positive-definite Hessian), is solved
+``regularization`` · I so that dense active-set solvers see a positive-definite Hessian: the base
+velocity has no cost of its own; measured, with 1e-8 and no torso task daqp reported a feasible
+standing problem primal infeasible, with 1e-6 it solves it as OSQP and proxsuite do), is solved
 by one of :data:`SOLVERS` (``"daqp"`` by default, chosen by measurement in
 ``benchmarks/bench_walking.py``; OSQP is the thesis' choice [Stellato et al., 2020]); each solver
 object is built once and warm-started from the previous solution. A problem the solver reports
@@ -91,7 +93,7 @@ class WholeBodyQP:
 
     def __init__(self, kinematics, controlled, dt, lower, upper, *, torso_frame="chest", torso_up=None,
                  gains: QPGains = QPGains(), velocity_limit=np.pi, solver="daqp", feet=FEET_FRAMES,
-                 regularization=1e-8):
+                 regularization=1e-6):
         self.kin = kinematics
         n = kinematics.n_joints
         self.controlled = np.asarray(controlled, dtype=int)

@@ -48,11 +48,21 @@ CHEST_UP = np.array([0.0, 1.0, 0.0])
 
 @dataclass(frozen=True)
 class Gains:
-    """Simplified-model gains (ADHERENT's: k_dcm 1.1, K_CoM 4.0, K_ZMP 1.0) and the swing foot (§6.1.1)."""
+    """Simplified-model gains and the swing foot (§6.1.1, 2.5 cm apex at 0.4 of the swing).
+
+    k_dcm 1.1 and K_CoM 4.0 are ADHERENT's; **K_ZMP is 0.15, not ADHERENT's 1.0**, by measurement.
+    Our position-controlled robot realizes the commanded CoM velocity within one control period, so
+    the measured ZMP x − ẍ/ω² answers a ZMP error fed back by Eq. (6.1.9) with a one-sample delay and
+    a loop gain of about K_ZMP / (ω² dt) (5.4 for K_ZMP = 1, ω² = g/h ≈ 18.5, dt = 0.01 s): above 1,
+    the sampled loop oscillates at 50 Hz. Measured while standing before the first step: the ZMP
+    jumped between the outer edges of the two feet (std 10 cm, foot impacts of 770 N) with
+    K_ZMP = 1, std 2.8 cm with 0.15; over six forward steps the maximum DCM error fell from 1.6 to
+    0.5 cm and the CoM error from 0.5 to 0.1 cm.
+    """
 
     dcm: float = 1.1
     com: float = 4.0
-    zmp: float = 1.0
+    zmp: float = 0.15
     swing_height: float = 0.025
     apex_ratio: float = 0.4
 
