@@ -108,3 +108,15 @@ def test_plan_step_and_speed_of_a_scaled_plan():
     script = JoystickScript([(0.0, (0, 0), (1, 0)), (1.0, (1, 0), (1, 0)), (12.0, (0, 0), (1, 0))])
     f, v = plan_step_and_speed(scale_footsteps(nominal_footsteps(script, 6.0, time_scale=0.5), 0.5, 0.6))
     assert np.isclose(f, 0.6 * NOMINAL["forward"][0]) and np.isclose(v, 0.5 * 0.6 * NOMINAL["forward"][1])
+
+
+def test_mann_source_plumbing():
+    """A (tiny, untrained) MANN turns a script into a 60 Hz trajectory that the extractors read."""
+    from adherent_lite.mann.model import MANN
+    from adherent_lite.walking.joystick import mann_trajectory
+
+    script = JoystickScript([(0.0, (1, 0), (1, 0))])
+    traj = mann_trajectory(script, 0.5, model=MANN(hidden=(8, 8), gating_hidden=(4, 4)), time_scale=0.5)
+    assert traj.joint_positions.shape[1] == 32 and len(traj.t) >= 29
+    ext = PosturalExtractor(traj.t, traj.joint_positions)
+    assert np.allclose(ext.at(traj.t[3])[0], traj.joint_positions[3])

@@ -48,21 +48,24 @@ CHEST_UP = np.array([0.0, 1.0, 0.0])
 
 @dataclass(frozen=True)
 class Gains:
-    """Simplified-model gains and the swing foot (§6.1.1, 2.5 cm apex at 0.4 of the swing).
+    """Simplified-model gains (ADHERENT's k_dcm 1.1, K_CoM 4.0, K_ZMP 1.0), the time constant [s] of a
+    first-order low-pass on the measured ZMP, and the swing foot (§6.1.1, 2.5 cm apex at 0.4).
 
-    k_dcm 1.1 and K_CoM 4.0 are ADHERENT's; **K_ZMP is 0.15, not ADHERENT's 1.0**, by measurement.
-    Our position-controlled robot realizes the commanded CoM velocity within one control period, so
-    the measured ZMP x − ẍ/ω² answers a ZMP error fed back by Eq. (6.1.9) with a one-sample delay and
-    a loop gain of about K_ZMP / (ω² dt) (5.4 for K_ZMP = 1, ω² = g/h ≈ 18.5, dt = 0.01 s): above 1,
-    the sampled loop oscillates at 50 Hz. Measured while standing before the first step: the ZMP
-    jumped between the outer edges of the two feet (std 10 cm, foot impacts of 770 N) with
-    K_ZMP = 1, std 2.8 cm with 0.15; over six forward steps the maximum DCM error fell from 1.6 to
-    0.5 cm and the CoM error from 0.5 to 0.1 cm.
+    **The ZMP filter (0.1 s) is ours**, by measurement. Our position-controlled robot realizes the
+    commanded CoM velocity within one control period, so the measured ZMP x − ẍ/ω² answers a ZMP
+    error fed back by Eq. (6.1.9) one sample later with a gain of about K_ZMP / (ω² dt) (5.4 for
+    K_ZMP = 1, ω² = g/h ≈ 18.5, dt = 0.01 s): the unfiltered sampled loop rings at 50 Hz. Measured
+    while standing before the first step: the ZMP jumped between the outer edges of the two feet
+    (std 9.4 cm, single-foot impacts of 770 N); with the filter, std 2.9 cm. Lowering K_ZMP to 0.15
+    instead (the gain below 1) calms it too (std 2.8 cm, DCM error 0.5 cm on six forward steps at
+    c_v 0.5, c_f 0.6) but loses fast walking: at c_v 1, c_f 0.6 the robot falls at the third step
+    with K_ZMP 0.15, 0.3 or 0.5, and walks eight steps with K_ZMP 1 (filtered or not).
     """
 
     dcm: float = 1.1
     com: float = 4.0
-    zmp: float = 0.15
+    zmp: float = 1.0
+    zmp_filter: float = 0.1
     swing_height: float = 0.025
     apex_ratio: float = 0.4
 
@@ -106,7 +109,8 @@ class WalkingController:
         self.zmp_com.reset(initial_com[:2])
         self.qp = WholeBodyQP(kinematics, controlled, dt, lower, upper, torso_frame="chest", torso_up=CHEST_UP,
                               gains=qp_gains, solver=solver)
-        self.last_zmp = initial_com[:2].copy()
+        self.last_zmp = self.last_raw = initial_com[:2].copy()
+        self._zmp_alpha = dt / (gains.zmp_filter + dt)
         self.offset = np.zeros(2)
         self._stance = None
 
@@ -148,7 +152,9 @@ class WalkingController:
         com = kin.com()
         com_dot = kin.com_velocity()
         dcm = com[:2] + com_dot[:2] / self.omega  # Eq. (1.3.24)
-        zmp = self.last_zmp if zmp is None else np.asarray(zmp, float)[:2] + self.offset  # plan frame
+        raw = self.last_raw if zmp is None else np.asarray(zmp, float)[:2] + self.offset  # plan frame
+        self.last_raw = raw
+        zmp = self.last_zmp + self._zmp_alpha * (raw - self.last_zmp)  # first-order low-pass
         self.last_zmp = zmp
         zmp_des = self.dcm_controller.step(dcm, ref.dcm[k], ref.dcm_dot[k])  # Eq. (6.1.7)
         com_dot_cmd = self.zmp_com.step(com[:2], zmp, ref.com[k], ref.com_dot[k], zmp_des)  # Eq. (6.1.9)
@@ -162,5 +168,5 @@ class WalkingController:
                                 s_ref, s_dot_ref)
         o = self.offset
         log = StepLog(com=com - np.r_[o, 0.0], com_desired=np.r_[com_cmd - o, self.com_z], dcm=dcm - o,
-                      dcm_desired=ref.dcm[k] - o, zmp=zmp - o, zmp_desired=zmp_des - o)
+                      dcm_desired=ref.dcm[k] - o, zmp=raw - o, zmp_desired=zmp_des - o)
         return nu_star[6:], log
