@@ -49,6 +49,14 @@ def test_footsteps_of_a_retargeted_walk_follow_the_support_foot():
     steps = footsteps(traj)
     assert steps.feet[0] == traj.support_foot[0] and np.all(steps.feet[1:] != steps.feet[:-1])
     assert len(steps.times) >= 6
+    # support chattering between the two planted feet in a double support is not a new footstep
+    from dataclasses import replace
+    feet = traj.support_foot.copy()
+    k = int(np.searchsorted(traj.t, steps.times[3]))  # the frame the 4th footstep lands
+    feet[k:k + 6] = np.where(np.arange(6) % 2, feet[k], feet[k - 1])
+    chattering = footsteps(replace(traj, support_foot=feet))
+    assert np.allclose(chattering.positions, steps.positions) and chattering.feet.tolist() == steps.feet.tolist()
+    assert len(footsteps(replace(traj, support_foot=feet), merge_distance=0.0).times) > len(steps.times)
     # each footstep is where that sole is: the left ones left of the right ones (walking along the pelvis heading)
     heading = traj.base_positions[-1, :2] - traj.base_positions[0, :2]
     normal = np.array([-heading[1], heading[0]]) / np.linalg.norm(heading)

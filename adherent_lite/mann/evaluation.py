@@ -10,7 +10,7 @@ Taught in ``book/08_mann.ipynb`` (planned; ``adherent-lite chapters`` lists the 
 * :func:`generate` — a :class:`~adherent_lite.mann.generator.TrajectoryGenerator` driven by a
   piecewise-constant joystick script.
 * :func:`footsteps` — a new footstep each time the support foot (§5.3.1) changes: the new support
-  sole's ground position and yaw at that frame.
+  sole's ground position and yaw at that frame (support chattering between planted feet merged).
 * :func:`footstep_displacement` — our reading of the "mean footstep displacement from the desired
   motion direction" of Figs. 5.6–5.9: for each foot, the line through its first footstep along the
   commanded (world) direction; the mean distance of that foot's later footsteps from it. (A line per
@@ -127,22 +127,30 @@ class Footsteps:
     yaws: np.ndarray
 
 
-def footsteps(trajectory, robot=None) -> Footsteps:
-    """A footstep at the first frame and whenever ``trajectory.support_foot`` changes (module docstring)."""
+def footsteps(trajectory, robot=None, merge_distance: float = 0.04) -> Footsteps:
+    """A footstep at the first frame and whenever ``trajectory.support_foot`` changes, except that a
+    support change onto a foot lying within ``merge_distance`` [m] of that foot's previous footstep
+    is not a new footstep (support chattering between two planted feet; the ADHERENT code merges
+    such steps with the same 4 cm)."""
     from adherent_lite.kinematics import Kinematics
     from adherent_lite.robots import icub
 
     robot = robot or icub()
+    merge_distance = as_positive(merge_distance, "merge_distance", allow_zero=True)
     feet = np.asarray(trajectory.support_foot)
-    frames = np.flatnonzero(np.r_[True, feet[1:] != feet[:-1]])
     kin = Kinematics.from_robot(robot)
-    positions, yaws = [], []
-    for k in frames:
+    times, kept, positions, yaws, last = [], [], [], [], {}
+    for k in np.flatnonzero(np.r_[True, feet[1:] != feet[:-1]]):
         H_sole = kin.update(trajectory.base_poses[k], trajectory.joint_positions[k]).frame_pose(
             robot.sole_rectangle(feet[k]).frame)
+        if feet[k] in last and np.hypot(*(H_sole[:2, 3] - last[feet[k]])) < merge_distance:
+            continue
+        last[feet[k]] = H_sole[:2, 3]
+        times.append(trajectory.t[k])
+        kept.append(feet[k])
         positions.append(H_sole[:2, 3])
         yaws.append(float(np.arctan2(H_sole[1, 0], H_sole[0, 0])))
-    return Footsteps(trajectory.t[frames], feet[frames], np.array(positions).reshape(-1, 2), np.array(yaws))
+    return Footsteps(np.array(times), np.array(kept), np.array(positions).reshape(-1, 2), np.array(yaws))
 
 
 def footstep_displacement(steps: Footsteps, direction) -> float:
