@@ -93,3 +93,13 @@ def test_rollout_error_of_a_constant_model_by_hand():
     assert res["rmse_per_second_deg"].shape == (1,) and len(res["generator"].states) == 91
     states = res["generator"].states  # after the first step's jump to the constant posture it stands still
     assert np.allclose(states[1].base_pose, states[-1].base_pose)
+
+
+def test_direction_tests_of_a_robot_that_never_steps():
+    from test_mann_generator import constant_model, standing_output
+
+    from adherent_lite.mann.evaluation import direction_tests
+
+    res = direction_tests(constant_model(standing_output()), duration=0.2)
+    assert set(res) == {"forward", "backward", "left", "right"}
+    assert all(np.isnan(r["displacement_m"]) and abs(r["travelled_m"]) < 1e-9 for r in res.values())

@@ -171,12 +171,14 @@ def footstep_displacement(steps: Footsteps, direction) -> float:
 
 def direction_tests(model, duration: float = 10.0, robot=None) -> dict[str, dict]:
     """The 10 s forward / backward / left / right generations of Figs. 5.6–5.9: for each, the
-    generator, its footsteps, the mean footstep displacement [m] and the distance travelled [m]."""
+    generator, its footsteps, the mean footstep displacement [m] (NaN when no foot stepped twice)
+    and the distance travelled along the commanded direction [m]."""
     out = {}
     for name, direction in DIRECTIONS.items():
         gen = generate(model, [(0.0, direction, (1.0, 0.0))], duration, robot=robot)
         steps = footsteps(gen.trajectory(), gen.robot)
+        stepped = any(np.sum(steps.feet == foot) > 1 for foot in ("left", "right"))
         travelled = gen.states[-1].base_pose[:2, 3] - gen.states[0].base_pose[:2, 3]
-        out[name] = {"generator": gen, "footsteps": steps, "displacement_m": footstep_displacement(steps, direction),
-                     "travelled_m": float(np.dot(travelled, direction))}
+        out[name] = {"generator": gen, "footsteps": steps, "travelled_m": float(np.dot(travelled, direction)),
+                     "displacement_m": footstep_displacement(steps, direction) if stepped else float("nan")}
     return out
