@@ -21,7 +21,7 @@ def standing_output(yaw_rate=0.0):
     y[LAYOUT.y["D"]] = LAYOUT.flatten(np.tile([1.0, 0.0], (6, 1)))
     s = robot_reference_joints(icub()).copy()
     s[icub().joint_indices(["l_knee", "r_knee"])] = -0.3
-    y[LAYOUT.y["s"]] = s
+    y[LAYOUT.y["s"]] = np.clip(s, icub().lower_limits, icub().upper_limits)
     y[LAYOUT.y["yaw_rate"]] = yaw_rate
     return y
 
@@ -112,3 +112,14 @@ def test_bad_input():
         TrajectoryGenerator(MANN(input_size=10, **SMALL))
     with pytest.raises(ValueError, match=r"initial_joints must have shape \(32,\)"):
         TrajectoryGenerator(constant_model(standing_output()), initial_joints=np.zeros(31))
+
+
+def test_predicted_joints_are_clipped_to_the_limits():
+    from adherent_lite.robots import icub
+
+    y = standing_output()
+    y[LAYOUT.y["s"]][3] = -3.0  # a left knee far beyond its limit
+    gen = TrajectoryGenerator(constant_model(y))
+    s = gen.step((0.0, 0.0), (1.0, 0.0))
+    assert s.joint_positions[3] == icub().lower_limits[3]
+    assert np.allclose(np.delete(s.joint_positions, 3), np.delete(y[LAYOUT.y["s"]], 3))

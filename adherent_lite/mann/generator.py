@@ -18,7 +18,9 @@ Each :meth:`TrajectoryGenerator.step` (one 60 Hz frame) does:
 3. **Network** — blending coefficients θ_i and y_i (the normalization inside the model).
 4. **Stop detection** — if ‖y_i − y_{i−1}‖ < 0.05 (z-scored outputs, so that the threshold does not
    depend on units) the base yaw rate is set to 0: no residual in-place rotation when stopped.
-5. **Configuration** — s_i becomes the joint positions; the base yaw integrates ḃ_i (roll and
+5. **Configuration** — s_i, clipped to the joint limits (the retargeted data respects them; a
+   prediction beyond them has no kinematic meaning), becomes the joint positions; the base yaw
+   integrates ḃ_i (roll and
    pitch are zero, §5.4.1); the base position comes from the kinematically feasible procedure of
    §5.3.1 (:class:`~adherent_lite.retarget.base.FeasibleBase`, the same code retargeting uses),
    which also gives the support foot and contact vertex.
@@ -200,7 +202,8 @@ class TrajectoryGenerator:
         c, sn = self._facing_now
         future_world = LAYOUT.points(x[LAYOUT.x["P"]])[CURRENT + 1:] @ np.array([[c, sn], [-sn, c]]) \
             + self._history_xy[-1]
-        s, s_dot = y[LAYOUT.y["s"]], y[LAYOUT.y["s_dot"]]
+        s = np.clip(y[LAYOUT.y["s"]], self.robot.lower_limits, self.robot.upper_limits)
+        s_dot = y[LAYOUT.y["s_dot"]]
         self._yaw += 0.0 if stopped else float(y[LAYOUT.y["yaw_rate"]][0]) * self._dt
         R = _rz(self._yaw) @ BASE_UPRIGHT
         position = self._base.step(R, s)
