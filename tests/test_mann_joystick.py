@@ -44,6 +44,7 @@ def test_side_and_backward_end_points_lie_on_the_semi_ellipses():
         end = desired_trajectory((math.cos(angle), math.sin(angle)), (1, 0)).positions[-1]
         a = 0.4 if end[0] >= 0 else 0.25
         assert (end[0] / a) ** 2 + (end[1] / 0.35) ** 2 == pytest.approx(1.0)
+    assert np.allclose(desired_trajectory((0.0, -1.0), (1, 0), axes=(0.4, 0.25, 0.2)).positions[-1], [0, -0.2])
     half = desired_trajectory((0.5, 0.0), (1, 0)).positions[-1]
     assert np.allclose(half, [0.2, 0])  # a partial tilt ends inside the shape
 
@@ -93,5 +94,7 @@ def test_bad_input():
         blend(np.zeros((6, 2)), np.zeros((5, 2)), 1.5)
     with pytest.raises(ValueError, match="predicted must be a finite"):
         blend(np.full((6, 2), np.nan), np.zeros((6, 2)), 1.5)
+    with pytest.raises(ValueError, match="axes must be positive"):
+        desired_trajectory((1.0, 0.0), (1.0, 0.0), axes=(0.4, 0.0, 0.35))
     with pytest.raises(ValueError, match="tau must be a positive"):
         blend(np.zeros((6, 2)), np.zeros((6, 2)), 0.0)

@@ -169,13 +169,14 @@ def footstep_displacement(steps: Footsteps, direction) -> float:
     return float(np.mean(distances))
 
 
-def direction_tests(model, duration: float = 10.0, robot=None) -> dict[str, dict]:
+def direction_tests(model, duration: float = 10.0, robot=None, **generator_options) -> dict[str, dict]:
     """The 10 s forward / backward / left / right generations of Figs. 5.6–5.9: for each, the
     generator, its footsteps, the mean footstep displacement [m] (NaN when no foot stepped twice)
-    and the distance travelled along the commanded direction [m]."""
+    and the distance travelled along the commanded direction [m]. ``generator_options`` go to the
+    :class:`~adherent_lite.mann.generator.TrajectoryGenerator` (e.g. ``joystick_axes``)."""
     out = {}
     for name, direction in DIRECTIONS.items():
-        gen = generate(model, [(0.0, direction, (1.0, 0.0))], duration, robot=robot)
+        gen = generate(model, [(0.0, direction, (1.0, 0.0))], duration, robot=robot, **generator_options)
         steps = footsteps(gen.trajectory(), gen.robot)
         stepped = any(np.sum(steps.feet == foot) > 1 for foot in ("left", "right"))
         travelled = gen.states[-1].base_pose[:2, 3] - gen.states[0].base_pose[:2, 3]

@@ -89,14 +89,17 @@ class TrajectoryGenerator:
     """Autoregressive MANN generation driven by joystick directions (module docstring).
 
     ``model``: a trained :class:`~adherent_lite.mann.model.MANN` with the thesis sizes (137 → 101).
-    ``robot``: default iCub v2.7. ``stop_threshold``: τ_stop. :meth:`step` returns a
+    ``robot``: default iCub v2.7. ``stop_threshold``: τ_stop. ``joystick_axes``: the (forward,
+    backward, side) semi-axes of the desired-path shape (§5.4.2; thesis 0.4, 0.25, 0.35 m: they set
+    the commanded speeds, so data walking at other speeds may want others). :meth:`step` returns a
     :class:`GeneratorState`; :meth:`trajectory` returns all frames (the initial one at t = 0 included)
     as a 60 Hz :class:`~adherent_lite.retarget.RetargetedTrajectory` whose joint velocities are the
     network's ṡ, ``orientation_errors`` zeros (no human target) and ``metadata`` holds the
     blending coefficients, joystick inputs and stop flags.
     """
 
-    def __init__(self, model: MANN, robot=None, initial_joints=None, stop_threshold: float = STOP_THRESHOLD):
+    def __init__(self, model: MANN, robot=None, initial_joints=None, stop_threshold: float = STOP_THRESHOLD,
+                 joystick_axes=joystick.AXES):
         from adherent_lite.robots import icub
 
         if not isinstance(model, MANN):
@@ -107,6 +110,7 @@ class TrajectoryGenerator:
         self.model = model.eval()
         self.robot = robot or icub()
         self.stop_threshold = float(stop_threshold)
+        self.joystick_axes = joystick.check_axes(joystick_axes)
         if initial_joints is None:
             stored = getattr(model, "metadata", {}).get("initial_joints")
             initial_joints = stored if stored is not None else model.y_mean[LAYOUT.y["s"]].numpy()
@@ -154,7 +158,7 @@ class TrajectoryGenerator:
                 return self._u
         except (TypeError, ValueError):  # arrays compare elementwise: no reuse
             key = None
-        self._u = joystick.desired_trajectory(motion_direction, facing_direction)
+        self._u = joystick.desired_trajectory(motion_direction, facing_direction, axes=self.joystick_axes)
         self._u_key = key if isinstance(motion_direction, tuple) and isinstance(facing_direction, tuple) else None
         return self._u
 

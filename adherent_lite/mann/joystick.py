@@ -56,6 +56,7 @@ BACKWARD_AXIS = 0.25   # m, lower semi-ellipse
 CONTROL_OFFSET = 0.016  # m, Bézier control point beyond the end point's forward coordinate
 MAX_FACING_FORWARD = math.pi / 4
 MAX_FACING_OTHER = math.pi / 9
+AXES = (FORWARD_AXIS, BACKWARD_AXIS, SIDE_AXIS)
 TAU_P, TAU_D, TAU_V = 1.5, 1.3, 1.3
 N_FUTURE = 6           # r = k/2
 HORIZON = 1.0          # s, the future half of the 2 s window
@@ -109,8 +110,17 @@ def bezier_by_arc_length(p0, p1, p2, fractions, n_dense: int = 513) -> np.ndarra
     return quadratic_bezier(p0, p1, p2, np.interp(np.asarray(fractions, dtype=float) * s[-1], s, t))
 
 
-def bezier_control_points(motion_direction) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(P₀, P₁, P₂) of the desired path for a motion direction (see the module docstring, step 1).
+def check_axes(axes) -> tuple[float, float, float]:
+    """(forward, backward, side) semi-axes [m], each positive."""
+    a = as_array(axes, (3,), "axes")
+    if np.any(a <= 0):
+        raise ValueError(f"axes must be positive (forward, backward, side) semi-axes in metres; got {a.tolist()}")
+    return tuple(float(v) for v in a)
+
+
+def bezier_control_points(motion_direction, axes=AXES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(P₀, P₁, P₂) of the desired path for a motion direction (see the module docstring, step 1);
+    ``axes``: the (forward, backward, side) semi-axes, default the thesis' (0.4, 0.25, 0.35) m.
 
     >>> [p.tolist() for p in bezier_control_points((0.0, 1.0))]
     [[0.0, 0.0], [0.016, 0.0], [0.0, 0.35]]
@@ -118,12 +128,13 @@ def bezier_control_points(motion_direction) -> tuple[np.ndarray, np.ndarray, np.
     m = check_motion_direction(motion_direction)
     if not np.any(m):  # stop: the whole path collapses on the current position
         return np.zeros(2), np.zeros(2), np.zeros(2)
+    a_forward, a_backward, a_side = check_axes(axes)
     forward = m[0] >= 0
-    p2 = np.array([(FORWARD_AXIS if forward else BACKWARD_AXIS) * m[0], SIDE_AXIS * m[1]])
+    p2 = np.array([(a_forward if forward else a_backward) * m[0], a_side * m[1]])
     if forward:
-        p1 = np.array([min(FORWARD_AXIS, p2[0] + CONTROL_OFFSET), 0.0])
+        p1 = np.array([min(a_forward, p2[0] + CONTROL_OFFSET), 0.0])
     else:
-        p1 = np.array([max(-BACKWARD_AXIS, p2[0] - CONTROL_OFFSET), 0.0])
+        p1 = np.array([max(-a_backward, p2[0] - CONTROL_OFFSET), 0.0])
     return np.zeros(2), p1, p2
 
 
@@ -139,14 +150,15 @@ def facing_angle(motion_direction, facing_direction) -> float:
 
 
 def desired_trajectory(motion_direction, facing_direction, n_points: int = N_FUTURE,
-                       horizon: float = HORIZON) -> DesiredTrajectory:
-    """u = {P*, D*, V*} of thesis §5.4.2 for one joystick reading (module docstring, steps 1–3)."""
+                       horizon: float = HORIZON, axes=AXES) -> DesiredTrajectory:
+    """u = {P*, D*, V*} of thesis §5.4.2 for one joystick reading (module docstring, steps 1–3);
+    ``axes`` as in :func:`bezier_control_points`."""
     n_points = as_count(n_points, "n_points")
     horizon = as_positive(horizon, "horizon")
     m = check_motion_direction(motion_direction)
     angle = facing_angle(m, facing_direction)
     j = np.arange(1, n_points + 1) / n_points
-    positions = bezier_by_arc_length(*bezier_control_points(m), j)
+    positions = bezier_by_arc_length(*bezier_control_points(m, axes), j)
     angles = angle * j
     directions = np.column_stack([np.cos(angles), np.sin(angles)])
     velocities = np.diff(np.vstack([np.zeros(2), positions]), axis=0) / (horizon / n_points)

@@ -11,13 +11,14 @@ import numpy as np
 from adherent_lite.mann import joystick
 
 
-def plot_joystick(ax, motion_direction, facing_direction, predicted=None):
+def plot_joystick(ax, motion_direction, facing_direction, predicted=None, axes=joystick.AXES):
     """Fig. 5.5 analogue: the semi-ellipses, u = {P*, D*} for a joystick reading and, with
     ``predicted`` ((r, 2) positions, (r, 2) directions in the local frame), the blended trajectory."""
     a = np.linspace(0, np.pi, 100)
-    ax.plot(joystick.FORWARD_AXIS * np.sin(a), joystick.SIDE_AXIS * np.cos(a), "k", lw=1)
-    ax.plot(-joystick.BACKWARD_AXIS * np.sin(a), joystick.SIDE_AXIS * np.cos(a), "k", lw=1)
-    u = joystick.desired_trajectory(motion_direction, facing_direction)
+    forward, backward, side = joystick.check_axes(axes)
+    ax.plot(forward * np.sin(a), side * np.cos(a), "k", lw=1)
+    ax.plot(-backward * np.sin(a), side * np.cos(a), "k", lw=1)
+    u = joystick.desired_trajectory(motion_direction, facing_direction, axes=axes)
     ax.plot(*u.positions.T, "o", color="tab:gray", label="user u: P*")
     ax.quiver(*u.positions.T, *u.directions.T, color="tab:gray", scale=12, width=0.004)
     if predicted is not None:
