@@ -1,5 +1,7 @@
 """Whole-body velocity QP of thesis §6.2 (Eqs. 6.2.1–6.2.2) on top of the fast kinematics.
 
+Taught in ``book/09_adherent_walking.ipynb``.
+
 The decision variable is the mixed system velocity (Eq. 1.2.16) restricted to the controlled joints,
 x = [ᴵṗ_B; ᴵω_B; ṡ_c] (6 + n_c); every other joint keeps zero velocity. Tasks (thesis §6.1.3):
 

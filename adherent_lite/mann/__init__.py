@@ -1,6 +1,6 @@
 """Mode-Adaptive Neural Networks for trajectory generation (thesis §5.1.2, §5.4–5.5).
 
-Taught in ``book/08_mann.ipynb`` (planned; ``adherent-lite chapters`` lists the chapters written so far).
+Taught in ``book/08_mann.ipynb``.
 
 >>> from adherent_lite.mann import LAYOUT
 >>> LAYOUT.input_size, LAYOUT.output_size

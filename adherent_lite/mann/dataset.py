@@ -1,6 +1,6 @@
 """The MANN training set: retargeted, mirrored human walking at 60 Hz (thesis §5.2–5.3 and §5.5).
 
-Taught in ``book/08_mann.ipynb`` (planned; ``adherent-lite chapters`` lists the chapters written so far).
+Taught in ``book/08_mann.ipynb``.
 
 Sources
 -------

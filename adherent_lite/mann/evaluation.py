@@ -1,7 +1,7 @@
 """Measuring a trained MANN (thesis §5.5): one-step joint RMSE against the persistence baseline,
 scripted joystick generations, footsteps and their displacement from the commanded direction.
 
-Taught in ``book/08_mann.ipynb`` (planned; ``adherent-lite chapters`` lists the chapters written so far).
+Taught in ``book/08_mann.ipynb``.
 
 * :func:`joint_rmse` — RMSE of the predicted joint positions s_i ∈ y_i in degrees (thesis: 3.09° on
   ~10 000 unseen samples), next to the **persistence baseline** ŝ_i = s_{i−1} (the input's own joint

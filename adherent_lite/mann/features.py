@@ -1,6 +1,6 @@
 """MANN input and output features from a retargeted trajectory (thesis §5.4.1, Eqs. 5.4.1–5.4.2).
 
-Taught in ``book/08_mann.ipynb`` (planned; ``adherent-lite chapters`` lists the chapters written so far).
+Taught in ``book/08_mann.ipynb``.
 
 Each sample i of a 60 Hz :class:`~adherent_lite.retarget.RetargetedTrajectory` gives
 

@@ -1,6 +1,6 @@
 """Interactive trajectory generation with a trained MANN (thesis §5.4, Fig. 5.2, autoregressive loop).
 
-Taught in ``book/08_mann.ipynb`` (planned; ``adherent-lite chapters`` lists the chapters written so far).
+Taught in ``book/08_mann.ipynb``.
 
 Each :meth:`TrajectoryGenerator.step` (one 60 Hz frame) does:
 

@@ -2,7 +2,7 @@
 ground-projected base trajectory u = {P*, D*, V*}, and its blending with the network's
 prediction, Eq. (5.4.3).
 
-Taught in ``book/08_mann.ipynb`` (planned; ``adherent-lite chapters`` lists the chapters written so far).
+Taught in ``book/08_mann.ipynb``.
 
 Inputs, both in the robot's local frame L (x forward, y left):
 

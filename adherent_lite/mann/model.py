@@ -1,6 +1,6 @@
 """Mode-Adaptive Neural Network (thesis §5.1.2, Fig. 5.2) in torch.
 
-Taught in ``book/08_mann.ipynb`` (planned; ``adherent-lite chapters`` lists the chapters written so far).
+Taught in ``book/08_mann.ipynb``.
 
 Two fully connected networks:
 

@@ -1,7 +1,7 @@
 """Matplotlib figures of the MANN chapter (thesis Figs. 5.5–5.12 analogues); headless-safe, each
 draws on the axes it is given and returns them.
 
-Taught in ``book/08_mann.ipynb`` (planned; ``adherent-lite chapters`` lists the chapters written so far).
+Taught in ``book/08_mann.ipynb``.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Training the MANN (thesis §5.5): MSE regression on z-scored features with AdamW and cosine warm
 restarts (AdamWR, Loshchilov & Hutter 2017).
 
-Taught in ``book/08_mann.ipynb`` (planned; ``adherent-lite chapters`` lists the chapters written so far).
+Taught in ``book/08_mann.ipynb``.
 
 Settings of the thesis: learning rate η = 1e-4, weight decay λ = 2.5e-3, restarts T_i = 10
 epochs with T_mul = 2, minibatches of 32 random samples, 150 epochs, dropout keep 0.7 (in the model).

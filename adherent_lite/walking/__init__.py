@@ -1,5 +1,7 @@
 """ADHERENT end to end (thesis §6.2, §6.4): extractors, trajectory scaling, the control loop on the simulated iCub.
 
+Taught in ``book/09_adherent_walking.ipynb``.
+
 Modules: :mod:`~adherent_lite.walking.extract` (footstep and postural extractors, §6.4.3 scaling),
 :mod:`~adherent_lite.walking.joystick` (joystick scripts and their trajectories),
 :mod:`~adherent_lite.walking.controller` (the 100 Hz control stack), :mod:`~adherent_lite.walking.simulate`

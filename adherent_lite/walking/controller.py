@@ -1,5 +1,7 @@
 """The ADHERENT control stack of thesis Fig. 6.1 below the trajectory generator, one 100 Hz step at a time.
 
+Taught in ``book/09_adherent_walking.ipynb``.
+
 :class:`WalkingController` holds the three layers of §6.2 for a fixed footstep plan:
 
 1. **Trajectory optimization** — the DCM plan of the footsteps (Eqs. 6.1.1–6.1.3,

@@ -1,5 +1,7 @@
 """From a generated (or retargeted) whole-body trajectory to the controller's inputs (thesis §6.2, Fig. 6.1).
 
+Taught in ``book/09_adherent_walking.ipynb``.
+
 * :func:`extract_footsteps` — the **footstep extractor**: a new footstep each time the support foot
   of the trajectory changes, with the planar position and yaw of that foot's sole (flat ground).
   Support switch j at time a_j (foot F_j becomes the support) gives a double support

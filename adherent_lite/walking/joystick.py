@@ -1,5 +1,7 @@
 """Joystick scripts and the nominal trajectories they produce (thesis §5.4 user input, §6.4.3 nominal v, f).
 
+Taught in ``book/09_adherent_walking.ipynb``.
+
 A :class:`JoystickScript` is a list of ``(start time [s], motion direction, facing direction)``, both
 directions 2D in the robot's local frame (x forward, y left), held until the next entry; a zero
 motion direction means "stand". :meth:`JoystickScript.at` gives the input at any time.

@@ -1,5 +1,7 @@
 """Robustness analysis of thesis §6.4.3 (Fig. 6.6, Table 6.2): success over a grid of c_v × c_f.
 
+Taught in ``book/09_adherent_walking.ipynb``.
+
 :func:`robustness_grid` walks each direction for a fixed number of steps at every (c_v, c_f) and
 records :attr:`~adherent_lite.walking.simulate.WalkingResult.success` (the one definition of
 success) with the scaled step size f̄ and speed v̄ actually planned (:func:`plan_step_and_speed`).

@@ -1,5 +1,7 @@
 """ADHERENT end to end on the simulated iCub (thesis §6.2, Fig. 6.1): :func:`simulate_walking`.
 
+Taught in ``book/09_adherent_walking.ipynb``.
+
 Source → footstep and postural extractors → trajectory scaling (§6.4.3) →
 :class:`~adherent_lite.walking.controller.WalkingController` at 100 Hz → joint position references
 for :class:`~adherent_lite.sim.ICubSim` (physics at 1 kHz).
