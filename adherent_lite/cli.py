@@ -59,9 +59,27 @@ def _train_push(args) -> int:
     if args.objective is not None:
         overrides["objective"] = args.objective
     warm_start = None if args.warm_start is None or args.resume else {"gain": args.warm_start}
-    ppo = train_push_recovery(args.out, total_timesteps=args.steps, n_envs=args.envs, seed=args.seed,
-                              resume=args.resume, curriculum=args.curriculum or None, warm_start=warm_start,
-                              **overrides)
+    if args.ray is not None:
+        from adherent_lite.rl.cluster import check_address, require_ray
+
+        try:
+            check_address(args.ray)
+            require_ray()
+            if args.workers is None and args.ray != "local":
+                raise ValueError(f"--workers is required with --ray {args.ray}")
+        except (ValueError, ImportError) as err:
+            print(f"adherent-lite train-push: error: {err}", file=sys.stderr)
+            return 2
+    elif args.workers is not None:
+        print("adherent-lite train-push: error: --workers needs --ray (local, auto or ray://HOST:PORT)", file=sys.stderr)
+        return 2
+    try:
+        ppo = train_push_recovery(args.out, total_timesteps=args.steps, n_envs=args.envs, seed=args.seed,
+                                  resume=args.resume, curriculum=args.curriculum or None, warm_start=warm_start,
+                                  ray_address=args.ray, n_workers=args.workers, **overrides)
+    except ConnectionError as err:
+        print(f"adherent-lite train-push: error: {err}", file=sys.stderr)
+        return 2
     print(f"trained {ppo.num_timesteps:,} agent steps; policy and logs in {args.out}")
     ppo.close()
     return 0
@@ -93,7 +111,13 @@ def main(argv=None) -> int:
     train.add_argument("--out", required=True, help="output folder: progress.csv, checkpoint.pt, the exported policy")
     train.add_argument("--steps", type=int, default=THESIS_TIMESTEPS,
                        help=f"total agent steps (default {THESIS_TIMESTEPS:,}, the thesis run)")
-    train.add_argument("--envs", type=int, default=None, help="parallel environments (default: CPU count)")
+    train.add_argument("--envs", type=int, default=None,
+                       help="parallel environments (default: CPU count; with --ray: one per worker)")
+    train.add_argument("--ray", default=None, metavar="ADDRESS",
+                       help="collect on Ray actors: 'local' (a runtime on this machine), 'auto' (this machine's "
+                            "cluster), 'ray://HOST:PORT' (Ray Client) or 'HOST:PORT'; needs adherent_lite[cluster]")
+    train.add_argument("--workers", type=int, default=None,
+                       help="Ray rollout workers, one CPU each (default with --ray local: CPU count)")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     train.add_argument("--curriculum", action="store_true",

@@ -72,6 +72,28 @@ def test_running_mean_std_matches_numpy_over_all_batches():
     assert np.abs(RunningMeanStd(1, clip=2.0).normalize(np.array([[100.0]]))).max() == 2.0
 
 
+def test_merged_statistics_of_shards_are_the_one_pass_statistics():
+    """Parallel workers: each shard's own statistics merged (any grouping, empty shards too) = one pass."""
+    rng = np.random.default_rng(1)
+    shards = [rng.normal(loc=-5.0, scale=0.1, size=(n, 2)) + 1e3 * k for k, n in enumerate((3, 0, 11, 1, 29))]
+    parts = []
+    for x in shards:
+        part = RunningMeanStd(2)
+        part.update(x[: len(x) // 2])
+        part.update(x[len(x) // 2:])
+        parts.append(part)
+    allx = np.concatenate(shards)
+    for order in ((0, 1, 2, 3, 4), (4, 2, 0, 3, 1)):
+        rms = RunningMeanStd(2)
+        for k in order:
+            rms.merge(parts[k])
+        assert rms.count == len(allx)
+        np.testing.assert_allclose(rms.mean, allx.mean(axis=0), rtol=1e-13)
+        np.testing.assert_allclose(rms.var, allx.var(axis=0), rtol=1e-11)
+    with pytest.raises(ValueError, match="RunningMeanStd of dim 2; got dim 3"):
+        rms.merge(RunningMeanStd(3))
+
+
 def test_policy_module_rejects_bad_inputs():
     with pytest.raises(ValueError, match="activation must be one of"):
         mlp((3, 4, 1), activation="swish")

@@ -4,7 +4,9 @@
 (clip 0.3, gamma 0.95, lambda 1, lr 1e-4, batch 10 000, minibatch 512, 32 epochs, separate 512-128
 ReLU actor and critic, clipped surrogate plus adaptive KL penalty) on ``n_envs`` copies of
 :class:`~adherent_lite.envs.PushRecoveryEnv`, one process each (``gymnasium.vector.AsyncVectorEnv``;
-the thesis used 32 workers). It writes into ``out_dir``:
+the thesis used 32 workers), or, with ``ray_address``, on ``n_workers`` Ray actors of a cluster
+(:mod:`adherent_lite.rl.ray_rollout`; same logs and checkpoints, and a run may be resumed on the
+other backend). It writes into ``out_dir``:
 
 * ``progress.csv`` — one row per PPO iteration (returns, episode lengths, losses, the per-term reward
   sums ``reward_terms/<name>`` of Fig. 4.3), rewritten after every iteration;
@@ -48,7 +50,8 @@ def make_env_fn(**env_kwargs):
 def train_push_recovery(out_dir, total_timesteps: int = THESIS_TIMESTEPS, n_envs: int | None = None, seed: int = 0,
                         resume: bool = False, env_kwargs: dict | None = None, checkpoint_every: int = 10,
                         progress: bool | None = None, curriculum: Curriculum | bool | None = None,
-                        warm_start: dict | None = None, **ppo_overrides):
+                        warm_start: dict | None = None, ray_address: str | None = None, n_workers: int | None = None,
+                        **ppo_overrides):
     """Train (or, with ``resume=True``, continue training) a push-recovery policy; returns the PPO.
 
     ``n_envs`` defaults to the number of CPU cores; ``ppo_overrides`` change preset hyperparameters
@@ -58,10 +61,24 @@ def train_push_recovery(out_dir, total_timesteps: int = THESIS_TIMESTEPS, n_envs
     only): behaviour-clone the actor onto a :class:`~adherent_lite.envs.policies.PostureReturnPolicy`
     before PPO (:mod:`adherent_lite.envs.warm_start`), a dict with ``gain`` (default 10 /s),
     ``steps`` (10 000 teacher states), ``noise_std`` (0.3 rad/s), ``epochs`` (30). The caller closes
-    the returned PPO.
+    the returned PPO. ``ray_address`` (``"local"``, ``"auto"``, ``"ray://HOST:PORT"``, ``"HOST:PORT"``;
+    see :mod:`adherent_lite.rl.cluster`): collect on ``n_workers`` Ray actors (default for ``"local"``:
+    the CPU count; required for a cluster), ``n_envs`` then counts all their envs (default: one per
+    worker).
     """
     from adherent_lite.rl import PPO
 
+    backend = None
+    if ray_address is not None:
+        from adherent_lite.rl.ray_rollout import ray_backend
+
+        if n_workers is None and ray_address != "local":
+            raise ValueError(f"n_workers is required with the Ray cluster at {ray_address!r}")
+        n_workers = n_workers or os.cpu_count() or 1
+        backend = ray_backend(n_workers, ray_address)
+        n_envs = n_envs or n_workers
+    elif n_workers is not None:
+        raise ValueError("n_workers needs ray_address (the rollout workers are Ray actors)")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     n_envs = int(n_envs or os.cpu_count() or 1)
@@ -77,14 +94,14 @@ def train_push_recovery(out_dir, total_timesteps: int = THESIS_TIMESTEPS, n_envs
         raise TypeError(f"warm_start must be a dict of options or None; got {type(warm_start).__name__}")
     warm_info = None
     env_fn = make_env_fn(**(env_kwargs or {}))
-    vector = {"n_envs": n_envs, "vectorization": "async" if n_envs > 1 else "sync"}
+    vector = {"n_envs": n_envs, "vectorization": "async" if n_envs > 1 and backend is None else "sync"}
     checkpoint = out / CHECKPOINT_FILE
     if resume:
         if not checkpoint.exists():
             raise FileNotFoundError(f"resume=True but there is no checkpoint at {checkpoint}")
-        ppo = PPO.load(checkpoint, env_fn, **vector, **ppo_overrides)
+        ppo = PPO.load(checkpoint, env_fn, backend=backend, **vector, **ppo_overrides)
     else:
-        ppo = PPO.from_preset("thesis_push_recovery", env_fn, seed=seed, **{**vector, **ppo_overrides})
+        ppo = PPO.from_preset("thesis_push_recovery", env_fn, seed=seed, backend=backend, **{**vector, **ppo_overrides})
         if warm_start is not None:
             warm_info = _warm_start(ppo, warm_start, env_kwargs, seed, progress)
     if curriculum:
@@ -100,6 +117,7 @@ def train_push_recovery(out_dir, total_timesteps: int = THESIS_TIMESTEPS, n_envs
     wall = time.perf_counter() - t0
     info = {"total_timesteps": ppo.num_timesteps, "timesteps_this_run": ppo.num_timesteps - start_steps,
             "wall_time_s_this_run": wall, "seed": ppo.seed, "n_envs": n_envs, "env_kwargs": env_kwargs or {},
+            "backend": "vector" if backend is None else f"ray {ray_address} ({n_workers} workers)",
             "ppo_config": {k: v for k, v in ppo.config.items() if isinstance(v, (int, float, str, bool, type(None)))},
             "iterations": ppo.iteration, "curriculum": repr(curriculum) if curriculum else None,
             "warm_start": warm_info}

@@ -187,9 +187,29 @@ class RunningMeanStd:
         n = x.shape[0]
         if n == 0:
             return
-        b_mean, b_var = x.mean(axis=0), x.var(axis=0)
+        self._combine(float(n), x.mean(axis=0), x.var(axis=0))
+
+    def merge(self, other: "RunningMeanStd") -> None:
+        """Add the statistics of ``other`` (vectors seen elsewhere, e.g. by another rollout worker).
+
+        Chan, Golub and LeVeque's pairwise combination, the same arithmetic as :meth:`update`: merging
+        the statistics of disjoint sets gives those of their union, whatever the grouping.
+
+        >>> a, b, both = RunningMeanStd(1), RunningMeanStd(1), RunningMeanStd(1)
+        >>> a.update(np.array([[1.0], [2.0]])); b.update(np.array([[4.0]])); a.merge(b)
+        >>> both.update(np.array([[1.0], [2.0], [4.0]]))
+        >>> bool(np.allclose([a.mean, a.var, a.count], [both.mean, both.var, both.count]))
+        True
+        """
+        if not isinstance(other, RunningMeanStd) or other.dim != self.dim:
+            got = f"dim {other.dim}" if isinstance(other, RunningMeanStd) else type(other).__name__
+            raise ValueError(f"other must be a RunningMeanStd of dim {self.dim}; got {got}")
+        if other.count > 0:
+            self._combine(other.count, other.mean, other.var)
+
+    def _combine(self, n: float, b_mean: np.ndarray, b_var: np.ndarray) -> None:
         if self.count == 0:
-            self.mean, self.var, self.count = b_mean, b_var, float(n)
+            self.mean, self.var, self.count = b_mean.copy(), b_var.copy(), n
             return
         tot = self.count + n
         delta = b_mean - self.mean

@@ -41,7 +41,8 @@ Logged per iteration (:attr:`PPO.history`, and a CSV file when ``learn(log_csv=.
 ``iteration, timesteps, time_s, fps, episodes, ep_return_mean, ep_length_mean`` (over the last
 ``stats_window`` finished episodes), ``policy_objective, value_loss, entropy, approx_kl``
 (minibatch means), ``kl`` (exact, after the update), ``kl_coef`` (beta used), ``clip_fraction,
-explained_variance, lr, action_std`` and the reward terms.
+explained_variance, lr, action_std``, the reward terms and whatever the backend reports for the
+iteration in the batch's ``"log"`` dict (the Ray backend: ``workers, workers_lost, ray_overhead_s``).
 
 Checkpoints (:meth:`PPO.save`, :meth:`PPO.load`) hold the networks, the optimizer, the observation
 statistics, beta, counters, the log and the random states. ``learn(total_timesteps)`` trains until
@@ -81,7 +82,9 @@ class PPO:
     ``env_fn``: a zero-argument callable returning a ``gymnasium.Env`` with 1-D Box observation and
     action spaces (a registered id string is also accepted). All other arguments are keywords with
     the defaults of :data:`DEFAULTS`; ``seed`` seeds the networks, the action noise, the minibatch
-    order and the environments (``None``: fresh entropy).
+    order and the environments (``None``: fresh entropy). ``backend`` builds the rollouts,
+    ``backend(env_fn, config, env_seed)`` (default :class:`~adherent_lite.rl.rollout.Rollouts`, the
+    gymnasium vector env; :func:`adherent_lite.rl.ray_rollout.ray_backend` runs them on Ray actors).
 
     >>> import gymnasium
     >>> ppo = PPO(lambda: gymnasium.make("Pendulum-v1"), n_envs=2, batch_size=64, minibatch_size=32, seed=0)
@@ -95,7 +98,8 @@ class PPO:
     PRESETS = PRESETS
     THESIS_PUSH_RECOVERY = PRESETS["thesis_push_recovery"]
 
-    def __init__(self, env_fn: Callable | str, seed: int | None = 0, **hyperparameters):
+    def __init__(self, env_fn: Callable | str, seed: int | None = 0, backend: Callable | None = None,
+                 **hyperparameters):
         import gymnasium
 
         if isinstance(env_fn, str):
@@ -112,7 +116,9 @@ class PPO:
         s_pi, s_vf, s_noise, s_np, s_env = (int(s.generate_state(1)[0]) for s in seq.spawn(5))
         self._rng = np.random.default_rng(s_np)  # minibatch order
         self._noise = torch.Generator().manual_seed(s_noise)  # exploration noise of the rollouts
-        self.rollouts = Rollouts(env_fn, c, env_seed=s_env % (2**31 - c["n_envs"]))
+        if backend is not None and not callable(backend):
+            raise TypeError(f"backend must be a callable (env_fn, config, env_seed) -> rollouts; got {type(backend).__name__}")
+        self.rollouts = (backend or Rollouts)(env_fn, c, env_seed=s_env % (2**31 - c["n_envs"]))
         self.obs_dim, self.act_dim = self.rollouts.obs_dim, self.rollouts.act_dim
         self.obs_rms = self.rollouts.obs_rms  # the running observation statistics (None: not normalized)
 
@@ -131,11 +137,12 @@ class PPO:
         self.history: list[dict] = []
 
     @classmethod
-    def from_preset(cls, name: str, env_fn, seed: int | None = 0, **overrides) -> "PPO":
+    def from_preset(cls, name: str, env_fn, seed: int | None = 0, backend: Callable | None = None,
+                    **overrides) -> "PPO":
         """A PPO with the hyperparameters of ``PRESETS[name]`` updated by ``overrides``."""
         if name not in PRESETS:
             raise ValueError(f"unknown preset {name!r}; available: {sorted(PRESETS)}")
-        return cls(env_fn, seed=seed, **{**PRESETS[name], **overrides})
+        return cls(env_fn, seed=seed, backend=backend, **{**PRESETS[name], **overrides})
 
     def close(self) -> None:
         """Close the vector environment (worker processes in async mode)."""
@@ -287,7 +294,8 @@ class PPO:
                 dt = time.perf_counter() - t0
                 row = {"iteration": self.iteration, "timesteps": self.num_timesteps,
                        "time_s": (self.history[-1]["time_s"] if self.history else 0.0) + dt,
-                       "fps": n_new / dt, "episodes": buf["episodes"], **self.rollouts.episode_stats(), **stats,
+                       "fps": n_new / dt, "episodes": buf["episodes"], **buf.get("log", {}),
+                       **self.rollouts.episode_stats(), **stats,
                        "explained_variance": losses.explained_variance(buf["values"], ret), "lr": lr,
                        "action_std": float(self.policy.log_std.detach().exp().mean())}
                 if callback is not None:
@@ -329,8 +337,11 @@ class PPO:
         return checkpoint.save_state(self.state_dict(), path)
 
     @classmethod
-    def load(cls, path: str | os.PathLike, env_fn, **overrides) -> "PPO":
+    def load(cls, path: str | os.PathLike, env_fn, backend: Callable | None = None, **overrides) -> "PPO":
         """Rebuild a PPO from a checkpoint written by :meth:`save`, on new environments from ``env_fn``.
+
+        ``backend`` as in :class:`PPO`: a run may continue on another backend than the one that wrote
+        the checkpoint (vector envs, Ray), which holds nothing backend-specific.
 
         ``overrides`` may change hyperparameters that do not alter the network shapes (e.g. ``n_envs``,
         ``vectorization``, ``lr``); the environments restart, reset with a seed drawn from the saved
@@ -340,7 +351,7 @@ class PPO:
         for k in ("hidden", "value_hidden", "activation", "learn_std", "normalize_obs"):
             if k in overrides and overrides[k] != state["config"][k]:
                 raise ValueError(f"{k} cannot be overridden when loading (the saved networks fix it)")
-        ppo = cls(env_fn, seed=state["seed"], **{**state["config"], **overrides})
+        ppo = cls(env_fn, seed=state["seed"], backend=backend, **{**state["config"], **overrides})
         if (ppo.obs_dim, ppo.act_dim) != (state["obs_dim"], state["act_dim"]):
             ppo.close()
             raise ValueError(f"env_fn spaces ({ppo.obs_dim}, {ppo.act_dim}) differ from the checkpoint's "

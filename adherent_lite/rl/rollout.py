@@ -16,7 +16,17 @@ faces the environments; the update that consumes its batches is in :mod:`adheren
   logged as ``reward_terms/<name>`` (mean over the last ``stats_window`` episodes), as in the
   component-wise curves of Fig. 4.3.
 * Observations can be normalized by running mean and std (``normalize_obs``); the statistics are
-  updated during rollouts and frozen when acting outside them.
+  updated during rollouts and frozen when acting outside them. Each batch also carries the
+  statistics of its own raw observations (``obs_stats``), what a distributed backend merges.
+* A :class:`Rollouts` may be one *shard* of a larger population of environments (``shard=(first,
+  total)``): its envs are numbers ``first, first + 1, ...`` of ``total``, and at every step the
+  exploration noise is drawn for all ``total`` envs and the shard takes its own rows, so shards that
+  start from the same generator state draw exactly the noise one :class:`Rollouts` of all ``total``
+  envs would (how :mod:`adherent_lite.rl.ray_rollout` matches the single-machine path).
+
+:class:`RolloutsBase` is what every backend shares (spaces, action mapping, observation statistics,
+the window of finished episodes); :class:`Rollouts` adds the gymnasium vector env, and
+:class:`~adherent_lite.rl.ray_rollout.RayRollouts` Ray actors.
 
 The rollout runs under ``torch.no_grad``, each network evaluated once per vector step on all envs.
 """
@@ -46,22 +56,22 @@ def make_vector_env(env_fn: Callable, n_envs: int, vectorization: str = "sync", 
     return AsyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP, context=async_context)
 
 
-class Rollouts:
-    """The vector environments of a PPO run, its observation statistics and its episode bookkeeping.
+class RolloutsBase:
+    """What every rollout backend of :class:`~adherent_lite.rl.ppo.PPO` shares: spaces, statistics, episodes.
 
-    ``config`` is a checked PPO configuration (:func:`~adherent_lite.rl.config.check_config`);
+    ``obs_space``, ``act_space``: the spaces of one environment (TypeError unless both are 1-D Boxes);
+    ``config``: a checked PPO configuration (:func:`~adherent_lite.rl.config.check_config`);
     ``env_seed`` seeds the first reset (and every reset after :attr:`env_seed` is changed and the
-    environments restarted, as when resuming). Raises TypeError unless both spaces are 1-D Boxes.
+    environments restarted, as when resuming). A backend sets :attr:`envs` (``None`` once closed;
+    ``envs.call(name, *args, **kwargs)`` calls a method on every environment) and implements
+    ``collect(policy, value, noise, n_steps)`` with the batch layout of :meth:`Rollouts.collect`.
     """
 
-    def __init__(self, env_fn: Callable, config: dict, env_seed: int):
+    def __init__(self, obs_space, act_space, config: dict, env_seed: int):
         import gymnasium
 
-        self.envs = make_vector_env(env_fn, config["n_envs"], config["vectorization"], config["async_context"])
-        obs_space, act_space = self.envs.single_observation_space, self.envs.single_action_space
         for name, space in (("observation", obs_space), ("action", act_space)):
             if not isinstance(space, gymnasium.spaces.Box) or len(space.shape) != 1:
-                self.envs.close()
                 raise TypeError(f"PPO needs a 1-D Box {name} space; got {space}")
         self.n_envs = config["n_envs"]
         self.obs_dim, self.act_dim = int(obs_space.shape[0]), int(act_space.shape[0])
@@ -73,14 +83,14 @@ class Rollouts:
         self.env_seed = env_seed
         self.episodes: deque[dict] = deque(maxlen=config["stats_window"])
         """The last ``stats_window`` finished episodes: return, length and reward-term sums."""
-        self._obs = None  # current observations of the vector env (None: reset needed)
+        self.envs = None
 
     @property
     def closed(self) -> bool:
         return self.envs is None
 
     def close(self) -> None:
-        """Close the vector environment (worker processes in async mode)."""
+        """Close the environments (worker processes or actors)."""
         if self.envs is not None:
             self.envs.close()
             self.envs = None
@@ -94,9 +104,45 @@ class Rollouts:
         return to_env_action(u.astype(np.float64), self.action_low, self.action_high,
                              self.action_mode).astype(self.action_dtype)
 
-    def _obs_tensor(self, obs: np.ndarray, update: bool) -> tuple[np.ndarray, torch.Tensor]:
-        if self.obs_rms is not None and update:
+    def episode_stats(self) -> dict:
+        """Mean return, length and reward terms over :attr:`episodes` (NaN before the first one ends)."""
+        if not self.episodes:
+            return {"ep_return_mean": float("nan"), "ep_length_mean": float("nan")}
+        out = {"ep_return_mean": float(np.mean([e["return"] for e in self.episodes])),
+               "ep_length_mean": float(np.mean([e["length"] for e in self.episodes]))}
+        names = sorted({k for e in self.episodes for k in e} - {"return", "length"})
+        for name in names:
+            out[f"{REWARD_TERMS_KEY}/{name}"] = float(np.mean([e.get(name, 0.0) for e in self.episodes]))
+        return out
+
+
+class Rollouts(RolloutsBase):
+    """The gymnasium vector env of a PPO run (``n_envs``, ``vectorization`` of ``config``), see the module notes.
+
+    ``shard=(first, total)``: these envs are numbers ``first ...`` of ``total`` for the exploration
+    noise (default ``(0, n_envs)``); the caller seeds them through ``env_seed`` (env ``k`` is reset
+    with ``env_seed + k``, as gymnasium's vector envs do).
+    """
+
+    def __init__(self, env_fn: Callable, config: dict, env_seed: int, shard: tuple[int, int] | None = None):
+        envs = make_vector_env(env_fn, config["n_envs"], config["vectorization"], config["async_context"])
+        try:
+            super().__init__(envs.single_observation_space, envs.single_action_space, config, env_seed)
+        except TypeError:
+            envs.close()
+            raise
+        first, total = (0, self.n_envs) if shard is None else shard
+        if not 0 <= first <= total - self.n_envs:
+            envs.close()
+            raise ValueError(f"shard must be (first, total) with 0 <= first <= total - n_envs ({self.n_envs}); got {shard}")
+        self.shard = (int(first), int(total))
+        self.envs = envs
+        self._obs = None  # current observations of the vector env (None: reset needed)
+
+    def _obs_tensor(self, obs: np.ndarray, update: RunningMeanStd | None) -> tuple[np.ndarray, torch.Tensor]:
+        if self.obs_rms is not None and update is not None:
             self.obs_rms.update(obs)
+            update.update(obs)
         o = self.normalize(obs).astype(np.float32)
         return o, torch.from_numpy(o)
 
@@ -106,8 +152,11 @@ class Rollouts:
         Returns arrays of shape (n_steps, n_envs[, dim]): normalized ``obs``, Gaussian samples ``u``,
         policy ``mean``, ``logp`` of the samples, ``values``, ``rewards``, ``terminated``,
         ``truncated``, ``final_values`` (V of the final observation of truncated episodes, else 0),
-        plus ``last_value`` (V of the observation after the last step) and ``episodes`` (how many
-        finished).
+        plus ``last_value`` (V of the observation after the last step), ``episodes`` (how many
+        finished), ``episode_log`` (``(t, k, episode)`` for each episode that env ``k`` of this
+        shard finished at step ``t``, in the order they entered :attr:`episodes`) and ``obs_stats``
+        (a :class:`RunningMeanStd` of the raw observations this rollout added to the running
+        statistics; ``None`` without ``normalize_obs``).
         """
         T, n = n_steps, self.n_envs
         buf = {
@@ -126,14 +175,16 @@ class Rollouts:
             self._ep_ret = np.zeros(n)
             self._ep_len = np.zeros(n, int)
             self._ep_terms: dict[str, np.ndarray] = {}
-        finished = 0
+        episode_log = []
+        obs_stats = None if self.obs_rms is None else RunningMeanStd(self.obs_dim, clip=self.obs_rms.clip)
+        first, total = self.shard
         log_std = policy.log_std.detach()
         std = log_std.exp()
         with torch.no_grad():
             for t in range(T):
-                o, ot = self._obs_tensor(np.asarray(self._obs, dtype=np.float64), update=True)
+                o, ot = self._obs_tensor(np.asarray(self._obs, dtype=np.float64), update=obs_stats)
                 mean = policy(ot)
-                u = mean + std * torch.randn(mean.shape, generator=noise)
+                u = mean + std * torch.randn((total, self.act_dim), generator=noise)[first:first + n]
                 buf["obs"][t] = o
                 buf["u"][t] = u.numpy()
                 buf["mean"][t] = mean.numpy()
@@ -147,43 +198,36 @@ class Rollouts:
                 if boot.any():
                     idx = np.flatnonzero(boot)
                     final = np.stack([np.asarray(info["final_obs"][i], np.float64) for i in idx])
-                    _, ft = self._obs_tensor(final, update=False)
+                    _, ft = self._obs_tensor(final, update=None)
                     buf["final_values"][t, idx] = value(ft).numpy()
-                self._track_episodes(r, term | trunc, info)
-                finished += int((term | trunc).sum())
-            _, ot = self._obs_tensor(np.asarray(self._obs, dtype=np.float64), update=False)
+                episode_log += [(t, k, ep) for k, ep in self._track_episodes(r, term | trunc, info)]
+            _, ot = self._obs_tensor(np.asarray(self._obs, dtype=np.float64), update=None)
             last_value = value(ot).numpy()
             # log pi_old of all actions in one batched call (log_std is constant during a rollout)
             buf["logp"][:] = gaussian_log_prob(torch.from_numpy(buf["u"]), torch.from_numpy(buf["mean"]), log_std).numpy()
         buf["last_value"] = last_value
-        buf["episodes"] = finished
+        buf["episodes"] = len(episode_log)
+        buf["episode_log"] = episode_log
+        buf["obs_stats"] = obs_stats
         return buf
 
-    def _track_episodes(self, r: np.ndarray, done: np.ndarray, info: dict) -> None:
+    def _track_episodes(self, r: np.ndarray, done: np.ndarray, info: dict) -> list[tuple[int, dict]]:
+        """Accumulate one step; returns ``(k, episode)`` for each env ``k`` whose episode ended."""
         self._ep_ret += r
         self._ep_len += 1
         for name, vals in _reward_terms(info, done, r.shape[0]).items():
             self._ep_terms.setdefault(name, np.zeros(r.shape[0]))
             self._ep_terms[name] += vals
+        ended = []
         for i in np.flatnonzero(done):
-            self.episodes.append({"return": float(self._ep_ret[i]), "length": int(self._ep_len[i]),
-                                  **{name: float(v[i]) for name, v in self._ep_terms.items()}})
+            ended.append((int(i), {"return": float(self._ep_ret[i]), "length": int(self._ep_len[i]),
+                                   **{name: float(v[i]) for name, v in self._ep_terms.items()}}))
+            self.episodes.append(ended[-1][1])
             self._ep_ret[i] = 0.0
             self._ep_len[i] = 0
             for v in self._ep_terms.values():
                 v[i] = 0.0
-
-    def episode_stats(self) -> dict:
-        """Mean return, length and reward terms over :attr:`episodes` (NaN before the first one ends)."""
-        if not self.episodes:
-            return {"ep_return_mean": float("nan"), "ep_length_mean": float("nan")}
-        out = {"ep_return_mean": float(np.mean([e["return"] for e in self.episodes])),
-               "ep_length_mean": float(np.mean([e["length"] for e in self.episodes]))}
-        names = sorted({k for e in self.episodes for k in e} - {"return", "length"})
-        for name in names:
-            out[f"{REWARD_TERMS_KEY}/{name}"] = float(np.mean([e.get(name, 0.0) for e in self.episodes]))
-        return out
-
+        return ended
 
 def evaluate_policy(env_fn: Callable, act: Callable, n_episodes: int = 10, seed: int = 12345) -> dict:
     """Run ``n_episodes`` episodes of ``act(obs) -> action`` on a fresh ``env_fn()`` (seeded ``seed``, ``seed+1``, ...).
