@@ -145,10 +145,13 @@ def test_cli_train_push_passes_the_recipe(monkeypatch, tmp_path, capsys):
     out = str(tmp_path)
     assert cli.main(["train-push", "--out", out, "--envs", "2", "--curriculum", "--normalize-obs",
                      "--log-std-init", "-2.3", "--steps", "1000"]) == 0
+    no_extras = dict(warm_start=None, ray_address=None, n_workers=None)
     assert calls[-1] == (out, dict(total_timesteps=1000, n_envs=2, seed=0, resume=False, curriculum=True,
-                                   normalize_obs=True, log_std_init=-2.3))
+                                   normalize_obs=True, log_std_init=-2.3, **no_extras))
     # On --resume the network-shaping options are dropped (with a message); the objective may change.
     assert cli.main(["train-push", "--out", out, "--resume", "--normalize-obs", "--objective", "clip"]) == 0
     assert calls[-1][1] == dict(total_timesteps=20_000_000, n_envs=None, seed=0, resume=True, curriculum=None,
-                                objective="clip")
+                                objective="clip", **no_extras)
+    assert cli.main(["train-push", "--out", out, "--ray", "local", "--workers", "3", "--steps", "10"]) == 0
+    assert calls[-1][1]["ray_address"] == "local" and calls[-1][1]["n_workers"] == 3
     assert "ignored" in capsys.readouterr().err
