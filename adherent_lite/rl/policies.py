@@ -198,8 +198,8 @@ class RunningMeanStd:
         >>> a, b, both = RunningMeanStd(1), RunningMeanStd(1), RunningMeanStd(1)
         >>> a.update(np.array([[1.0], [2.0]])); b.update(np.array([[4.0]])); a.merge(b)
         >>> both.update(np.array([[1.0], [2.0], [4.0]]))
-        >>> bool(np.allclose([a.mean, a.var, a.count], [both.mean, both.var, both.count]))
-        True
+        >>> a.count, bool(np.allclose(a.mean, both.mean) and np.allclose(a.var, both.var))
+        (3.0, True)
         """
         if not isinstance(other, RunningMeanStd) or other.dim != self.dim:
             got = f"dim {other.dim}" if isinstance(other, RunningMeanStd) else type(other).__name__
