@@ -84,8 +84,8 @@ class RolloutWorker:
 
     def collect(self, weights: dict, env_seed: int, n_steps: int) -> dict:
         """One rollout with the broadcast ``weights``; the batch of :meth:`Rollouts.collect` plus
-        ``noise_state`` (the generator after it) and ``seconds`` (time spent here)."""
-        t0 = time.perf_counter()
+        ``noise_state`` (the generator after it), ``seconds`` and ``cpu_seconds`` (wall and CPU time spent here)."""
+        t0, c0 = time.perf_counter(), time.process_time()
         self.policy.load_state_dict(weights["policy"])
         self.value.load_state_dict(weights["value"])
         self.noise.set_state(weights["noise"])
@@ -95,7 +95,7 @@ class RolloutWorker:
         with torch_threads(self.threads):
             buf = self.rollouts.collect(self.policy, self.value, self.noise, n_steps)
         buf["noise_state"] = self.noise.get_state()
-        buf["seconds"] = time.perf_counter() - t0
+        buf["seconds"], buf["cpu_seconds"] = time.perf_counter() - t0, time.process_time() - c0
         return buf
 
     def call(self, name: str, args: tuple, kwargs: dict) -> tuple:
