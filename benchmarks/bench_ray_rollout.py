@@ -89,8 +89,8 @@ def main(argv=None) -> None:
                 walls[name].append(wall)
                 if name == "ray":
                     overhead.append(buf["log"]["ray_overhead_s"])
-                    worker_rate.append(args.steps / (wall - buf["log"]["ray_overhead_s"]))
-                    worker_cpu_rate.append(args.steps / buf["cpu_seconds"])
+                    worker_rate += [args.steps / w for w, _ in buf["worker_seconds"]]
+                    worker_cpu_rate += [args.steps / c for _, c in buf["worker_seconds"]]
     finally:
         vec.close()
         dist.close()

@@ -227,7 +227,8 @@ class RayRollouts(RolloutsBase):
 
     def collect(self, policy, value, noise: torch.Generator, n_steps: int) -> dict:
         """One rollout of ``n_steps`` steps on every worker; the batch of :meth:`Rollouts.collect`
-        (envs of lost workers left out) plus ``"log"``: ``workers, workers_lost, ray_overhead_s``."""
+        (envs of lost workers left out) plus ``"log"``: ``workers, workers_lost, ray_overhead_s``, and
+        ``worker_seconds``: (wall, CPU) seconds of each finished worker's own rollout."""
         t0 = time.perf_counter()
         weights = self._ray.put({"policy": policy.state_dict(), "value": value.state_dict(), "noise": noise.get_state(),
                                  "obs_rms": None if self.obs_rms is None else self.obs_rms.state_dict()})
@@ -248,6 +249,7 @@ class RayRollouts(RolloutsBase):
         buf["episode_log"] = sorted(log, key=lambda e: e[:2])  # the single-machine order: by step, then env
         self.episodes.extend(ep for _, _, ep in buf["episode_log"])
         buf["episodes"] = len(log)
+        buf["worker_seconds"] = [(b["seconds"], b["cpu_seconds"]) for b in bufs]
         overhead = time.perf_counter() - t0 - max(b["seconds"] for b in bufs)
         buf["log"] = {"workers": self.n_workers, "workers_lost": len(lost), "ray_overhead_s": overhead}
         return buf
