@@ -14,10 +14,10 @@ iteration each (env resets, first weight transfer). Reported:
   shared machine gave) and in the worker's CPU time (what a dedicated core would give);
 * a paper estimate of one thesis run (20 M agent steps, batches of 10 000 -> 2 000 iterations) on
   32 and 128 workers, one env each: per iteration ``ceil(10 000 / W)`` steps at the measured
-  per-worker rate (both kinds), plus the measured overhead, plus the learner's update, measured here on one
-  10 000-sample batch (32 epochs of minibatch 512) with a stand-in env of the same spaces. It assumes
-  a dedicated core per worker, the overhead not growing with W, and the learner on one core of the
-  driver (``torch_threads=1``); on the cluster the update time is whatever the driver machine gives.
+  per-worker rate (both kinds), plus the measured overhead, plus the learner's update, measured here
+  in CPU time on one 10 000-sample batch (32 epochs of minibatch 512) with a stand-in env of the
+  same spaces. It assumes a core per worker, the overhead not growing with W, and the learner on
+  one core of the driver (``torch_threads=1``); on a cluster the update takes what its driver gives.
 
 Run: ``nice -n 10 python benchmarks/bench_ray_rollout.py [--workers 2] [--steps 100] [--iterations 3]``.
 """
@@ -35,6 +35,7 @@ import torch
 from adherent_lite.budget import THESIS_TIMESTEPS
 from adherent_lite.envs.training import make_env_fn
 from adherent_lite.rl import PPO, PRESETS
+from adherent_lite.rl.config import torch_threads
 from adherent_lite.rl.ray_rollout import ray_backend
 
 
@@ -55,13 +56,19 @@ class StandIn(gymnasium.Env):
 
 
 def update_seconds(seed: int = 0) -> float:
-    """Wall time of one thesis-sized PPO update (batch 10 000, 32 epochs, minibatch 512), rollout excluded."""
+    """CPU seconds of one thesis-sized PPO update (batch 10 000, 32 epochs, minibatch 512, one thread).
+
+    One ``learn`` iteration on the stand-in env minus one stand-in rollout of the same size, both in
+    process CPU time (one thread does all the work), so other load on the machine does not count.
+    """
     with PPO.from_preset("thesis_push_recovery", StandIn, seed=seed, n_envs=32) as ppo:
-        t0 = time.perf_counter()
-        ppo.rollouts.collect(ppo.policy, ppo.value, torch.Generator().manual_seed(seed), ppo.steps_per_env)
-        collect = time.perf_counter() - t0
+        with torch_threads(1):
+            t0 = time.process_time()
+            ppo.rollouts.collect(ppo.policy, ppo.value, torch.Generator().manual_seed(seed), ppo.steps_per_env)
+            collect = time.process_time() - t0
+        t0 = time.process_time()
         ppo.learn(PRESETS["thesis_push_recovery"]["batch_size"], progress=False)
-        return ppo.history[-1]["time_s"] - collect
+        return time.process_time() - t0 - collect
 
 
 def main(argv=None) -> None:
@@ -106,7 +113,7 @@ def main(argv=None) -> None:
     upd = update_seconds()
     batch = PRESETS["thesis_push_recovery"]["batch_size"]
     iterations = math.ceil(THESIS_TIMESTEPS / batch)
-    print(f"learner: one update of a {batch}-sample batch (32 epochs, minibatch 512) takes {upd:.1f} s here")
+    print(f"learner: one update of a {batch}-sample batch (32 epochs, minibatch 512) takes {upd:.1f} CPU s here")
     print(f"paper estimate of one thesis run ({THESIS_TIMESTEPS:,} steps = {iterations} iterations):")
     for kind, label in (("wall", "at the wall-time rate measured here"), ("cpu", "at the CPU-time rate (dedicated cores)")):
         print(f"  {label} ({per_worker[kind]:.1f} steps/s per worker):")
