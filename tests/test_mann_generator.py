@@ -123,3 +123,16 @@ def test_predicted_joints_are_clipped_to_the_limits():
     s = gen.step((0.0, 0.0), (1.0, 0.0))
     assert s.joint_positions[3] == icub().lower_limits[3]
     assert np.allclose(np.delete(s.joint_positions, 3), np.delete(y[LAYOUT.y["s"]], 3))
+
+
+def test_joystick_axes_default_to_the_models_own():
+    from adherent_lite.mann.joystick import AXES
+
+    net = constant_model(standing_output())
+    assert TrajectoryGenerator(net).joystick_axes == AXES
+    net.metadata = {"joystick_axes": [0.4, 0.25, 0.2]}
+    assert TrajectoryGenerator(net).joystick_axes == (0.4, 0.25, 0.2)
+    assert TrajectoryGenerator(net, joystick_axes=AXES).joystick_axes == AXES
+    gen = TrajectoryGenerator(net)
+    gen.step((0.0, 1.0), (1.0, 0.0))
+    assert np.allclose(LAYOUT.points(gen.last_input[LAYOUT.x["P"]])[-1], [0.0, 0.2])  # the blend's last point is u's

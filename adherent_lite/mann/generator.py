@@ -90,8 +90,9 @@ class TrajectoryGenerator:
 
     ``model``: a trained :class:`~adherent_lite.mann.model.MANN` with the thesis sizes (137 → 101).
     ``robot``: default iCub v2.7. ``stop_threshold``: τ_stop. ``joystick_axes``: the (forward,
-    backward, side) semi-axes of the desired-path shape (§5.4.2; thesis 0.4, 0.25, 0.35 m: they set
-    the commanded speeds, so data walking at other speeds may want others). :meth:`step` returns a
+    backward, side) semi-axes of the desired-path shape (§5.4.2). They set the commanded speeds and
+    the thesis found its 0.4, 0.25, 0.35 m for its data; default: ``model.metadata["joystick_axes"]``
+    when the model was stored with axes found for its own data, else the thesis'. :meth:`step` returns a
     :class:`GeneratorState`; :meth:`trajectory` returns all frames (the initial one at t = 0 included)
     as a 60 Hz :class:`~adherent_lite.retarget.RetargetedTrajectory` whose joint velocities are the
     network's ṡ, ``orientation_errors`` zeros (no human target) and ``metadata`` holds the
@@ -99,7 +100,7 @@ class TrajectoryGenerator:
     """
 
     def __init__(self, model: MANN, robot=None, initial_joints=None, stop_threshold: float = STOP_THRESHOLD,
-                 joystick_axes=joystick.AXES):
+                 joystick_axes=None):
         from adherent_lite.robots import icub
 
         if not isinstance(model, MANN):
@@ -110,6 +111,8 @@ class TrajectoryGenerator:
         self.model = model.eval()
         self.robot = robot or icub()
         self.stop_threshold = float(stop_threshold)
+        if joystick_axes is None:
+            joystick_axes = getattr(model, "metadata", {}).get("joystick_axes", joystick.AXES)
         self.joystick_axes = joystick.check_axes(joystick_axes)
         if initial_joints is None:
             stored = getattr(model, "metadata", {}).get("initial_joints")
