@@ -137,3 +137,78 @@ def test_bad_arguments_give_clear_errors(built):
         D.build_dataset(scale=0.0)
     X, Y = ds.split("test", source="cmu")
     assert len(X) == np.sum(ds.mask("test") & ds.mask(source="cmu"))
+
+
+# --- the crouching dataset (thesis §6.3.1, Table 6.1; head block of Eqs. 6.3.1/6.3.2) ------------------
+
+
+@pytest.fixture(scope="module")
+def crouching(tmp_path_factory):
+    """2 % of Tables 5.1 + 6.1, synthetic only, with the head block, in a private cache."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("ADHERENT_LITE_CACHE", str(tmp_path_factory.mktemp("cache")))
+        yield D.build_dataset(**SMALL, crouching=True, real=False)
+
+
+def test_crouching_dataset_has_both_tables_and_the_head_block(crouching):
+    ds = crouching
+    assert ds.X.shape[1:] == (161,) and ds.Y.shape[1:] == (113,) and ds.crouch.shape == (len(ds.X),)
+    assert sum(c.crouched for c in ds.clips) == 10 and len(ds.clips) == 20
+    crouched_rows = np.array([c.crouched for c in ds.clips])[ds.clip]
+    assert np.all(ds.crouch[~crouched_rows] == 0.0) and np.mean(ds.crouch[crouched_rows] > 0.5) > 0.2
+    names = [c.name for c in ds.clips]
+    for k, c in enumerate(ds.clips):
+        if c.crouched and not c.mirrored:
+            np.testing.assert_array_equal(ds.crouch[ds.clip == k], ds.crouch[ds.clip == names.index(c.name + "_mirror")])
+            traj = ds.trajectory(c.name)
+            X, Y = build_features(traj, head=True)
+            rows = ds.clip == k
+            np.testing.assert_allclose(ds.X[rows], X[ds.frame[rows] + WINDOW_OFFSETS[0]], rtol=1e-6, atol=1e-6)
+            np.testing.assert_allclose(ds.Y[rows], Y[ds.frame[rows] + WINDOW_OFFSETS[0]], rtol=1e-6, atol=1e-6)
+    assert ds.settings["crouching"] is True
+
+
+def test_crouching_table_6_1_analogue(crouching):
+    from adherent_lite.mocap.synth import TABLE_6_1_MINUTES, generate_clip
+
+    table = crouching.minutes_table()
+    assert {(r["category"], r["crouched"]) for r in table} == {(k, c) for k in TABLE_6_1_MINUTES for c in (False, True)}
+    forward = next(r for r in table if (r["category"], r["crouched"]) == ("forward", True))
+    clip = next(c for c in crouching.clips if c.crouched and c.category == "forward" and not c.mirrored)
+    seconds = clip.frames / 60
+    assert forward["minutes"] == pytest.approx(max(6.0, 60 * 0.02 * 3.8) / 60, abs=1 / 600)
+    assert forward["transitions"] == generate_clip("forward", seconds, seed=0, crouched=True).n_transitions
+    mixed = next(r for r in table if (r["category"], r["crouched"]) == ("mixed", True))
+    assert mixed["transitions"] >= 1
+    assert all(r["transitions"] == 0 for r in table if not r["crouched"])
+
+
+def test_crouching_split_rules_and_statistics(crouching):
+    ds = crouching
+    assert 0 < ds.test.sum() < len(ds.test)
+    names = [c.name for c in ds.clips]
+    for k, c in enumerate(ds.clips):
+        if not c.mirrored:
+            np.testing.assert_array_equal(ds.test[ds.clip == k], ds.test[ds.clip == names.index(c.name + "_mirror")])
+    x_mean = ds.statistics()[0]
+    np.testing.assert_allclose(x_mean, ds.X[~ds.test].astype(float).mean(0), atol=1e-9)
+
+
+def test_head_targets_of_the_crouch_button(crouching, built, tmp_path):
+    from adherent_lite.mann.features import CURRENT, HEAD_LAYOUT
+
+    targets = crouching.head_targets()
+    # hand-computed from the rows: train, walking, crouch level > 0.5 vs <= 0.5
+    X = crouching.X.astype(float)
+    speed = np.hypot(*HEAD_LAYOUT.points(X[:, HEAD_LAYOUT.x["V"]])[:, CURRENT].T)
+    rows = ~crouching.test & (speed > 0.1) & (crouching.crouch > 0.5)
+    np.testing.assert_allclose(targets["crouched"], [X[rows, CURRENT].mean(), X[rows, 12 + CURRENT].mean()], atol=1e-9)
+    np.testing.assert_allclose(targets["difference"], targets["crouched"] - targets["upright"])
+    assert targets["difference"][1] < -0.1 and targets["difference"][0] < -0.05  # lower and leaning forward
+    with pytest.raises(ValueError, match="crouching dataset"):
+        built[0].head_targets()
+    back = D.MannDataset.load(crouching.save(tmp_path / "c.npz"))
+    np.testing.assert_array_equal(back.crouch, crouching.crouch)
+    assert back.clips == crouching.clips
+    with pytest.raises(TypeError, match="crouching must be True or False"):
+        D.build_dataset(crouching="yes")

@@ -16,6 +16,8 @@ from adherent_lite.mann.features import (HEAD_LAYOUT, LAYOUT, WINDOW_OFFSETS, WI
                                          build_features, chest_rotations, facing_directions, feature_frames,
                                          feature_layout, future_length, planar_rotation, signed_angle, to_local,
                                          to_world)
+from adherent_lite.mann.crouch import (THESIS_HEAD_TARGETS, HeadTargets, blend_head, desired_head_trajectory,
+                                       head_window)
 from adherent_lite.mann.head import head_features, head_positions, head_statistics
 
 __all__ = [
@@ -37,6 +39,11 @@ __all__ = [
     "head_features",
     "head_positions",
     "head_statistics",
+    "HeadTargets",
+    "THESIS_HEAD_TARGETS",
+    "desired_head_trajectory",
+    "blend_head",
+    "head_window",
     "build_dataset",
     "MannDataset",
     "ClipInfo",

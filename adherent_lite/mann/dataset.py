@@ -15,6 +15,14 @@ Sources
   (subjects 07 and 02) and the three iClone basketball clips, whose legs give backward, sideways
   and turning gaits (their arms dribble: compare the legs only).
 
+- **Crouched** (``crouching=True``): the Table 6.1 clips as well (crouched forward 3.8, backward 3.5,
+  side 3.8, diagonal 1.6 and mixed 11.4 minutes at ``scale=1``, with crouch↔upright transitions
+  while stepping; ``generate_clip(..., crouched=True)``), and every sample, upright or crouched,
+  gets the head block of Eqs. (6.3.1)/(6.3.2) (161 inputs, 113 outputs). The per-row crouch level
+  (``MannDataset.crouch``) gives the crouch button's targets (:meth:`MannDataset.head_targets`)
+  and ``minutes_table`` the Table 6.1 analogue. **These crouched data are synthetic**: no real
+  crouched clip is available (:mod:`adherent_lite.mocap.synth` documents how its crouch was checked).
+
 Every clip is also mirrored (:func:`~adherent_lite.mocap.mirror_motion`, thesis §5.2.1) and the
 mirror keeps its original's split, so no test motion appears mirrored in training. Each motion is
 retargeted (:func:`~adherent_lite.retarget.retarget`, feasible base of Eq. 5.3.1), then turned into
@@ -53,11 +61,15 @@ from pathlib import Path
 import numpy as np
 
 from adherent_lite.checks import as_count, as_positive, as_real, as_rng
+from adherent_lite.mann.sources import dataset_motions, retargeted_pair
 
 FORMAT_VERSION = 1
 SPLITS = ("train", "test")
 BLOCK_SECONDS = 20.0
 TEST_FRACTION = 0.1
+CROUCHING_SCALE = 0.25
+"""Default ``scale`` of the crouching dataset (upright Table 5.1 + crouched Table 6.1 clips): a quarter
+of the thesis sizes, 21 minutes of motion before mirroring (build time in the module docstring)."""
 REAL_CLIPS = (  # (file stem in data/mocap/cmu, category, split)
     ("cmu_07_02_walk_daz", "forward", "train"),
     ("cmu_07_04_slow_walk_daz", "forward", "train"),
@@ -82,6 +94,8 @@ class ClipInfo:
     mirrored: bool
     frames: int         # 60 Hz frames of the retargeted motion
     stops: int          # stops after walking (synthetic clips; 0 when unknown)
+    crouched: bool = False  # a Table 6.1 clip (crouched walking and transitions)
+    transitions: int = 0    # crouch↔upright transitions while stepping (Table 6.1)
 
 
 @dataclass
@@ -90,6 +104,9 @@ class MannDataset:
 
     ``X`` (M, 137) and ``Y`` (M, 101) are float32 and unnormalized (Eqs. 5.4.1/5.4.2); ``test`` (M,)
     marks the test split; ``block`` (M,) numbers the contiguous segment of each row within its clip.
+    The crouching dataset (``build_dataset(crouching=True)``) has X (M, 161) and Y (M, 113) with the
+    head block (Eqs. 6.3.1/6.3.2, :data:`~adherent_lite.mann.features.HEAD_LAYOUT`) and ``crouch``
+    (M,), the crouch level of each row's frame (0 upright, up to 1; None in the upright dataset).
     """
 
     X: np.ndarray
@@ -100,6 +117,7 @@ class MannDataset:
     test: np.ndarray
     clips: tuple[ClipInfo, ...]
     settings: dict
+    crouch: np.ndarray | None = None
 
     def mask(self, split: str | None = None, source: str | None = None, category: str | None = None,
              mirrored: bool | None = None) -> np.ndarray:
@@ -129,21 +147,41 @@ class MannDataset:
         return X.mean(0), X.std(0), Y.mean(0), Y.std(0)
 
     def minutes_table(self) -> list[dict]:
-        """The Table 5.1 analogue: per source and category, minutes and datapoints (60 Hz frames,
-        before mirroring), stops, and the train/test samples (mirrors included)."""
+        """The Table 5.1 (and 6.1) analogue: per source, category and crouched or not, minutes and
+        datapoints (60 Hz frames, before mirroring), stops, transitions, and the train/test samples
+        (mirrors included)."""
         rows = {}
         for k, c in enumerate(self.clips):
-            row = rows.setdefault((c.source, c.category), {"source": c.source, "category": c.category,
-                                                           "minutes": 0.0, "datapoints": 0, "stops": 0,
-                                                           "train_samples": 0, "test_samples": 0})
+            row = rows.setdefault((c.source, c.category, c.crouched), {
+                "source": c.source, "category": c.category, "crouched": c.crouched, "minutes": 0.0, "datapoints": 0,
+                "stops": 0, "transitions": 0, "train_samples": 0, "test_samples": 0})
             if not c.mirrored:
                 row["minutes"] += c.frames / 3600.0
                 row["datapoints"] += c.frames
                 row["stops"] += c.stops
+                row["transitions"] += c.transitions
             in_clip = self.clip == k
             row["test_samples"] += int(np.sum(in_clip & self.test))
             row["train_samples"] += int(np.sum(in_clip & ~self.test))
         return list(rows.values())
+
+    def head_targets(self, walking_speed: float = 0.1) -> dict:
+        """The crouch button's targets (thesis §6.3.2): mean current h = [ᴮx_hˣ, ᴵx_hᶻ] of the train
+        split's walking rows (current base speed above ``walking_speed`` m/s), upright (crouch level
+        ≤ 0.5) and crouched (> 0.5); ``"difference"`` = crouched − upright (Table 6.4, left, with the
+        other sign). Only for the crouching dataset."""
+        from adherent_lite.mann.features import CURRENT, HEAD_LAYOUT
+
+        if self.crouch is None:
+            raise ValueError("head_targets needs the crouching dataset: build_dataset(..., crouching=True)")
+        walking_speed = as_real(walking_speed, "walking_speed", low=0.0)
+        X = self.X.astype(np.float64)
+        speed = np.hypot(*HEAD_LAYOUT.points(X[:, HEAD_LAYOUT.x["V"]])[:, CURRENT].T)
+        h = HEAD_LAYOUT.points(X[:, HEAD_LAYOUT.x["H"]])[:, CURRENT]
+        rows = ~self.test & (speed > walking_speed)
+        out = {"upright": h[rows & (self.crouch <= 0.5)].mean(0), "crouched": h[rows & (self.crouch > 0.5)].mean(0)}
+        out["difference"] = out["crouched"] - out["upright"]
+        return out
 
     def trajectory(self, name: str):
         """The cached retargeted trajectory of clip ``name`` (a :class:`ClipInfo` name)."""
@@ -157,9 +195,10 @@ class MannDataset:
         """Write an ``.npz`` (atomically: a partly written file never replaces a good one)."""
         path = Path(path)
         tmp = path.with_name(path.name + ".tmp.npz")
+        extra = {} if self.crouch is None else {"crouch": self.crouch}
         np.savez(tmp, X=self.X, Y=self.Y, clip=self.clip, frame=self.frame, block=self.block, test=self.test,
                  clips=json.dumps([asdict(c) for c in self.clips]), settings=json.dumps(self.settings),
-                 format_version=FORMAT_VERSION)
+                 format_version=FORMAT_VERSION, **extra)
         os.replace(tmp, path)
         return path
 
@@ -168,7 +207,7 @@ class MannDataset:
         with np.load(Path(path), allow_pickle=False) as data:
             if "format_version" not in data or int(data["format_version"]) != FORMAT_VERSION:
                 raise ValueError(f"{path} is not a MannDataset file of format {FORMAT_VERSION}")
-            arrays = {k: data[k] for k in ("X", "Y", "clip", "frame", "block", "test")}
+            arrays = {k: data[k] for k in ("X", "Y", "clip", "frame", "block", "test", "crouch") if k in data}
             clips = tuple(ClipInfo(**c) for c in json.loads(str(data["clips"])))
             settings = json.loads(str(data["settings"]))
         return cls(**arrays, clips=clips, settings=settings)
@@ -177,47 +216,6 @@ class MannDataset:
 # -------------------------------------------------------------------------------------------------
 # building
 # -------------------------------------------------------------------------------------------------
-
-
-def _motions(seed: int, scale: float, real: bool):
-    """(name, source, category, split or None, factory of (motion, stops)) of every clip, before mirroring."""
-    from adherent_lite.budget import data_path
-    from adherent_lite.mocap.clips import read_mocap_clip
-    from adherent_lite.mocap.synth import dataset_plan, generate_clip
-
-    out = []
-    def synthetic(kind, seconds):
-        clip = generate_clip(kind, seconds, seed=seed)
-        return clip.motion, clip.n_stops
-
-    for kind, _, seconds in dataset_plan(scale, crouching=False):
-        out.append((f"synthetic_{kind}_seed{seed}_{seconds:.0f}s", "synthetic", kind, None,
-                    lambda k=kind, s=seconds: synthetic(k, s)))
-    for stem, category, split in REAL_CLIPS if real else ():
-        out.append((stem, "cmu", category, split,
-                    lambda p=data_path("mocap", "cmu", f"{stem}.bvh.gz"): (read_mocap_clip(p), 0)))
-    return out
-
-
-def _retargeted(name: str, make_motion, directory: Path, robot, progress):
-    """(trajectory, mirrored trajectory, stops), from the cache or retargeted now (and cached)."""
-    from adherent_lite.mocap import mirror_motion
-    from adherent_lite.retarget import retarget
-    from adherent_lite.retarget.trajectory import RetargetedTrajectory
-
-    paths = [directory / f"{name}.npz", directory / f"{name}_mirror.npz"]
-    meta = directory / f"{name}.json"
-    if all(p.is_file() for p in paths) and meta.is_file():
-        return [RetargetedTrajectory.load(p) for p in paths] + [json.loads(meta.read_text())["stops"]]
-    motion, stops = make_motion()
-    out = []
-    for m, path in zip((motion, mirror_motion(motion)), paths):
-        traj = retarget(m, robot, progress=progress)
-        tmp = traj.save(path.with_name(path.stem + ".tmp.npz"))
-        os.replace(tmp, path)
-        out.append(traj)
-    meta.write_text(json.dumps({"stops": stops, "source": motion.source}))
-    return out + [stops]
 
 
 def _block_split(n_frames: int, block_frames: int, test_fraction: float, rng) -> tuple[np.ndarray, np.ndarray]:
@@ -230,27 +228,30 @@ def _block_split(n_frames: int, block_frames: int, test_fraction: float, rng) ->
     return block, np.isin(block, test_blocks)
 
 
-def _samples(traj, block: np.ndarray, test: np.ndarray, robot):
+def _samples(traj, block: np.ndarray, test: np.ndarray, robot, head: bool):
     """Features of the frames whose whole window stays in one split (module docstring)."""
     from adherent_lite.mann.features import WINDOW_OFFSETS, build_features, feature_frames
 
-    X, Y = build_features(traj, robot)
+    X, Y = build_features(traj, robot, head=head)
     frames = feature_frames(traj.n_frames)
     changes = np.concatenate([[0], np.cumsum(test[1:] != test[:-1])])
     keep = changes[frames + WINDOW_OFFSETS[0]] == changes[frames + WINDOW_OFFSETS[-1] + 1]
     return X[keep], Y[keep], frames[keep]
 
 
-def build_dataset(seed: int = 0, scale: float = 1.0, *, real: bool = True, block_seconds: float = BLOCK_SECONDS,
-                  test_fraction: float = TEST_FRACTION, cache: bool = True, progress: bool | None = None,
-                  rebuild: bool = False) -> MannDataset:
+def build_dataset(seed: int = 0, scale: float | None = None, *, crouching: bool = False, real: bool = True,
+                  block_seconds: float = BLOCK_SECONDS, test_fraction: float = TEST_FRACTION, cache: bool = True,
+                  progress: bool | None = None, rebuild: bool = False) -> MannDataset:
     """The MANN dataset (module docstring), loaded from the cache when it was built before.
 
     ``seed`` draws the synthetic clips and the test blocks; ``scale`` is the fraction of the Table
-    5.1 durations (each clip at least 6 s); ``real`` adds the CMU clips; ``block_seconds`` (≥ 10)
-    and ``test_fraction`` shape the split. ``cache=False`` neither reads nor writes the feature
-    file (trajectories are still cached); ``rebuild`` ignores a cached feature file. ``progress``
-    shows tqdm bars (None: only on a terminal or notebook).
+    5.1 durations (each clip at least 6 s; default 1, or :data:`CROUCHING_SCALE` with
+    ``crouching``); ``crouching`` adds the Table 6.1 clips (crouched walking with transitions,
+    same ``scale``) and the head block of Eqs. (6.3.1)/(6.3.2) to every sample (X 161, Y 113);
+    ``real`` adds the CMU clips; ``block_seconds`` (≥ 10) and ``test_fraction`` shape the split.
+    ``cache=False`` neither reads nor writes the feature file (trajectories are still cached);
+    ``rebuild`` ignores a cached feature file. ``progress`` shows tqdm bars (None: only on a
+    terminal or notebook).
     """
     from tqdm import tqdm
 
@@ -258,10 +259,13 @@ def build_dataset(seed: int = 0, scale: float = 1.0, *, real: bool = True, block
     from adherent_lite.robots import icub
 
     seed = as_count(seed, "seed", minimum=0)
-    scale = as_positive(scale, "scale")
+    if not isinstance(crouching, (bool, np.bool_)):
+        raise TypeError(f"crouching must be True or False; got {crouching!r}")
+    scale = as_positive((CROUCHING_SCALE if crouching else 1.0) if scale is None else scale, "scale")
     block_seconds = as_real(block_seconds, "block_seconds", low=10.0)
     test_fraction = as_real(test_fraction, "test_fraction", low=0.0, high=0.5)
-    tag = f"dataset_seed{seed}_scale{scale:g}{'' if real else '_synthetic'}_b{block_seconds:g}_t{test_fraction:g}"
+    tag = (f"dataset{'_crouching' if crouching else ''}_seed{seed}_scale{scale:g}{'' if real else '_synthetic'}"
+           f"_b{block_seconds:g}_t{test_fraction:g}")
     path = cache_dir("mann", f"{tag}.npz")
     if cache and not rebuild and path.is_file():
         try:
@@ -273,23 +277,25 @@ def build_dataset(seed: int = 0, scale: float = 1.0, *, real: bool = True, block
     robot, rng = icub(), as_rng(seed)
     parts, clips = [], []
     start = time.perf_counter()
-    for name, source, category, split, make in tqdm(_motions(seed, scale, real), desc="MANN dataset", unit="clip",
-                                                     disable=None if progress is None else not progress):
-        original, mirror, stops = _retargeted(name, make, directory, robot, progress)
-        if split is None:
+    sources = dataset_motions(seed, scale, REAL_CLIPS if real else (), crouching=crouching)
+    for src in tqdm(sources, desc="MANN dataset", unit="clip", disable=None if progress is None else not progress):
+        original, mirror, facts = retargeted_pair(src, directory, robot, progress)
+        if src.split is None:
             block, test = _block_split(original.n_frames, int(block_seconds * 60), test_fraction, rng)
         else:  # a real clip: whole, in its split
-            block, test = np.zeros(original.n_frames, int), np.full(original.n_frames, split == "test")
+            block, test = np.zeros(original.n_frames, int), np.full(original.n_frames, src.split == "test")
+        level = np.asarray(facts["crouch"], dtype=np.float32)
         for traj, mirrored in ((original, False), (mirror, True)):
-            X, Y, frames = _samples(traj, block, test, robot)
-            parts.append((X, Y, np.full(len(X), len(clips)), frames, block[frames], test[frames]))
-            clips.append(ClipInfo(name + ("_mirror" if mirrored else ""), source, category, mirrored,
-                                  traj.n_frames, stops))
-    X, Y, clip, frame, blk, tst = (np.concatenate(a) for a in zip(*parts))
-    settings = {"seed": seed, "scale": scale, "real": real, "block_seconds": block_seconds,
-                "test_fraction": test_fraction, "trajectory_dir": str(directory),
+            X, Y, frames = _samples(traj, block, test, robot, head=crouching)
+            parts.append((X, Y, np.full(len(X), len(clips)), frames, block[frames], test[frames], level[frames]))
+            clips.append(ClipInfo(src.name + ("_mirror" if mirrored else ""), src.source, src.category, mirrored,
+                                  traj.n_frames, facts["stops"], src.crouched, facts["transitions"]))
+    X, Y, clip, frame, blk, tst, crouch = (np.concatenate(a) for a in zip(*parts))
+    settings = {"seed": seed, "scale": scale, "crouching": bool(crouching), "real": real,
+                "block_seconds": block_seconds, "test_fraction": test_fraction, "trajectory_dir": str(directory),
                 "build_seconds": round(time.perf_counter() - start, 1)}
-    ds = MannDataset(X.astype(np.float32), Y.astype(np.float32), clip, frame, blk, tst, tuple(clips), settings)
+    ds = MannDataset(X.astype(np.float32), Y.astype(np.float32), clip, frame, blk, tst, tuple(clips), settings,
+                     crouch if crouching else None)
     if cache:
         ds.save(path)
     return ds
@@ -299,15 +305,19 @@ def main(argv=None) -> int:
     """``python -m adherent_lite.mann.dataset``: build (or load) the MANN dataset and print its table."""
     parser = argparse.ArgumentParser(prog="python -m adherent_lite.mann.dataset", description=main.__doc__)
     parser.add_argument("--seed", type=int, default=0, help="synthetic clips and test blocks (default 0)")
-    parser.add_argument("--scale", type=float, default=1.0, help="fraction of the Table 5.1 durations (default 1)")
+    parser.add_argument("--scale", type=float, default=None,
+                        help=f"fraction of the Table 5.1/6.1 durations (default 1; {CROUCHING_SCALE} with --crouching)")
+    parser.add_argument("--crouching", action="store_true", help="add the Table 6.1 crouched clips and head features")
     parser.add_argument("--no-real", action="store_true", help="synthetic clips only")
     parser.add_argument("--rebuild", action="store_true", help="recompute the features even if cached")
     args = parser.parse_args(argv)
-    ds = build_dataset(args.seed, args.scale, real=not args.no_real, rebuild=args.rebuild, progress=True)
-    print(f"{'source':10s} {'category':16s} {'min':>6s} {'frames':>7s} {'stops':>5s} {'train':>7s} {'test':>6s}")
+    ds = build_dataset(args.seed, args.scale, crouching=args.crouching, real=not args.no_real, rebuild=args.rebuild,
+                       progress=True)
+    print(f"{'source':10s} {'category':16s} {'crouched':8s} {'min':>6s} {'frames':>7s} {'stops':>5s} {'trans':>5s} "
+          f"{'train':>7s} {'test':>6s}")
     for r in ds.minutes_table():
-        print(f"{r['source']:10s} {r['category']:16s} {r['minutes']:6.2f} {r['datapoints']:7d} {r['stops']:5d} "
-              f"{r['train_samples']:7d} {r['test_samples']:6d}")
+        print(f"{r['source']:10s} {r['category']:16s} {str(r['crouched']):8s} {r['minutes']:6.2f} {r['datapoints']:7d} "
+              f"{r['stops']:5d} {r['transitions']:5d} {r['train_samples']:7d} {r['test_samples']:6d}")
     print(f"{len(ds.X)} samples ({int(ds.test.sum())} test); built in {ds.settings['build_seconds']} s")
     return 0
 
