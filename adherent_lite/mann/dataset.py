@@ -46,7 +46,12 @@ interrupted build resumes), the features in ``cache_dir("mann")/dataset_seed<see
 or from a shell: ``python -m adherent_lite.mann.dataset --scale 1.0 --seed 0``. Measured here (2 cores
 shared with other jobs, ``nice -n 10``): the first full build took 16.4 min of wall time, 5.8 min of
 CPU (retargeting 2 × 61.7 min of motion, 440 k frames), peak memory 2.4 GB; the cache holds 260 MB
-of trajectories and a 425 MB feature file, which then loads in 3 s.
+of trajectories and a 425 MB feature file, which then loads in 3 s. The crouching dataset at its
+default scale (``build_dataset(crouching=True)``, :data:`CROUCHING_SCALE` = 0.25: 15.3 min upright,
+6.0 min crouched, 0.6 min real before mirroring; 150 996 samples, 26 828 test) took 11.1 min of wall
+time but 2.1 min of CPU (``nice -n 15`` on the loaded machine), peak memory 1.0 GB; its feature file
+is 170 MB and loads in 1 s. Its head targets: upright h = (−0.022, 0.855) m, crouched − upright =
+(−0.115, −0.155) m (thesis Table 6.4: −0.1147, −0.1500).
 """
 
 from __future__ import annotations
