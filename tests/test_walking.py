@@ -83,6 +83,7 @@ def test_nominal_joystick_plan_follows_directions():
     (lambda: scale_footsteps(straight_walk(2), 0.5, 1.5), ValueError, "step_scale"),
     (lambda: simulate_walking("forward", 1.0), TypeError, "script_or_trajectory"),
     (lambda: simulate_walking(JoystickScript([(0.0, (1, 0), (1, 0))]), 1.0, postural="mann2"), ValueError, "postural"),
+    (lambda: simulate_walking(JoystickScript([(0.0, (1, 0), (1, 0))]), 1.0, footsteps="human"), ValueError, "footsteps"),
     (lambda: PosturalExtractor([0.0, 1.0], [[0.0], [np.nan]]), ValueError, "joints"),
 ])
 def test_bad_input_names_the_argument(call, error, match):
@@ -91,9 +92,10 @@ def test_bad_input_names_the_argument(call, error, match):
 
 
 def test_short_forward_walk_succeeds():
-    """Six+ steps forward at c_v = 0.5, c_f = 0.6 with the fixed postural (the default-mode walk)."""
+    """Six+ steps forward at c_v = 0.5, c_f = 0.6 on the nominal plan with the fixed postural (the default-mode walk)."""
     script = JoystickScript([(0.0, (0, 0), (1, 0)), (1.0, (1, 0), (1, 0))])
-    res = simulate_walking(script, duration=9.0, speed_scale=0.5, step_scale=0.6, postural="fixed")
+    res = simulate_walking(script, duration=9.0, speed_scale=0.5, step_scale=0.6, postural="fixed", footsteps="nominal")
+    assert res.source == "nominal joystick plan"
     assert res.success, res.failure
     assert res.n_steps >= 6
     assert res.error("dcm").max() < 0.08 and res.error("com").max() < 0.02

@@ -74,7 +74,8 @@ def robustness_grid(directions=tuple(DIRECTIONS), speed_scales=THESIS_SPEED_SCAL
         T = f / v / c_v  # scaled step duration
         walk = (n_steps + 0.5) * T
         script = JoystickScript([(0.0, (0, 0), (1, 0)), (1.0, DIRECTIONS[d], (1, 0)), (1.0 + walk, (0, 0), (1, 0))])
-        res = simulate_walking(script, duration=2.0 + walk + 2 * T, speed_scale=c_v, step_scale=c_f, postural="fixed")
+        res = simulate_walking(script, duration=2.0 + walk + 2 * T, speed_scale=c_v, step_scale=c_f, postural="fixed",
+                               footsteps="nominal")
         f_bar, v_bar = plan_step_and_speed(res.footsteps)
         out.append(GridCell(d, c_v, c_f, res.success, f_bar, v_bar, res.n_steps, res.failure))
     return out

@@ -95,16 +95,26 @@ def _mid_frame(poses_l, poses_r) -> np.ndarray:
     return H
 
 
-def _source(script_or_trajectory, duration, postural, robot, time_scale):
+FOOTSTEP_SOURCES = ("auto", "mann", "nominal")
+"""Where a joystick script's footsteps come from: the MANN generator (``"mann"``), the nominal plan of
+:func:`~adherent_lite.walking.joystick.nominal_footsteps` (``"nominal"``), or MANN when trained weights
+are shipped and the nominal plan otherwise (``"auto"``)."""
+
+
+def _source(script_or_trajectory, duration, postural, robot, time_scale, footsteps="auto"):
     """(nominal footsteps in the source frame, source mid-feet frame, postural extractor or None, name)."""
     from adherent_lite.kinematics import Kinematics
     from adherent_lite.retarget.trajectory import RetargetedTrajectory
 
     traj = script_or_trajectory
     if isinstance(traj, JoystickScript):
+        if footsteps == "nominal":
+            return nominal_footsteps(traj, duration, time_scale=time_scale), np.eye(4), None, "nominal joystick plan"
         try:
             traj = mann_trajectory(traj, duration, robot=robot, time_scale=time_scale)
         except FileNotFoundError:
+            if footsteps == "mann":
+                raise
             if postural == "mann":
                 warnings.warn("no trained MANN shipped in data/mann/: footsteps come from the nominal joystick "
                               "plan (adherent_lite.walking.joystick.nominal_footsteps) and the postural is fixed",
@@ -129,7 +139,7 @@ def _source(script_or_trajectory, duration, postural, robot, time_scale):
 
 
 def simulate_walking(script_or_trajectory, duration, speed_scale=0.5, step_scale=0.6, postural="mann", seed=0, *,
-                     solver="daqp", gains: Gains = Gains(), sim=None) -> WalkingResult:
+                     solver="daqp", gains: Gains = Gains(), sim=None, footsteps: str = "auto") -> WalkingResult:
     """Walk the simulated iCub along a joystick script or a trajectory for ``duration`` seconds.
 
     ``speed_scale`` c_v and ``step_scale`` c_f in (0, 1] (§6.4.3); ``postural`` "mann" (the source's
@@ -138,7 +148,9 @@ def simulate_walking(script_or_trajectory, duration, speed_scale=0.5, step_scale
     walk, the source's straighter human knees and hip rolls as leg postural tipped the robot over
     sideways at the first step, 5.9 s, against 16.1 s with the standing legs) or "fixed" (the
     initial standing posture); ``seed`` reserved for
-    randomized runs (the nominal simulation is deterministic); ``sim`` an :class:`ICubSim` to reuse.
+    randomized runs (the nominal simulation is deterministic); ``sim`` an :class:`ICubSim` to reuse;
+    ``footsteps`` (joystick scripts only): one of :data:`FOOTSTEP_SOURCES`. With ``"nominal"`` the
+    postural is the fixed standing posture whatever ``postural`` says (the plan has no joints).
     """
     from adherent_lite.envs.config import postural_configuration
     from adherent_lite.kinematics import Kinematics
@@ -147,10 +159,11 @@ def simulate_walking(script_or_trajectory, duration, speed_scale=0.5, step_scale
     duration = as_positive(duration, "duration")
     c_v, c_f = scale_factor(speed_scale, "speed_scale"), scale_factor(step_scale, "step_scale")
     postural = as_choice(postural, "postural", ("mann", "fixed"))
+    footsteps = as_choice(footsteps, "footsteps", FOOTSTEP_SOURCES)
     as_rng(seed)
     sim = sim or ICubSim()
     robot = sim.robot
-    steps, H_src, extractor, name = _source(script_or_trajectory, duration * c_v, postural, robot, c_v)
+    steps, H_src, extractor, name = _source(script_or_trajectory, duration * c_v, postural, robot, c_v, footsteps)
     steps = scale_footsteps(steps, c_v, c_f)
     contact_schedule(steps)  # a clear error for an empty or broken plan
 
