@@ -11,8 +11,8 @@ import numpy as np
 
 from adherent_lite.envs import rewards as rw
 from adherent_lite.envs.pushes import PUSH_LINKS, PUSH_MAGNITUDE
-from adherent_lite.robots import icub
 from adherent_lite.sim.joint_control import DEFAULT_PD_GAINS, JointControl
+from adherent_lite.sim.posture import POSTURAL, postural_configuration  # noqa: F401  (re-exported: envs API)
 from adherent_lite.sim.world import PHYSICS_DT
 
 ACTION_REPEAT = 40
@@ -20,19 +20,6 @@ ACTION_REPEAT = 40
 AGENT_DT = PHYSICS_DT * ACTION_REPEAT
 MAX_JOINT_VELOCITY = np.pi
 """Bound of the reference joint velocities (rad/s): 180 deg/s (§4.2.1)."""
-
-POSTURAL = {
-    "hip_pitch": 0.2283, "hip_roll": 0.0, "hip_yaw": 0.0, "knee": -0.55, "ankle_pitch": -0.3217, "ankle_roll": 0.0,
-    "shoulder_pitch": -0.15, "shoulder_roll": 0.35, "shoulder_yaw": 0.0, "elbow": 0.55,
-    "torso_pitch": 0.1, "torso_roll": 0.0, "torso_yaw": 0.0,
-}
-"""Postural reference s_bar_0 (rad) of the controlled joints, same for both sides (thesis Fig. 4.4, t_1).
-
-The thesis shows it only as a picture. This one bends the knees by 0.55 rad; hip and ankle pitch were
-solved (scipy least squares on the pinocchio model) so that, with the base upright, the soles are
-flat and the CoM lies above the middle of the foot patches (tests/test_envs_push_recovery.py
-checks both). Arms slightly abducted and bent, torso pitched forward by 0.1 rad.
-"""
 
 DEFAULT_GAINS = DEFAULT_PD_GAINS
 """Explicit PD gains (Kp Nm/rad, Kd Nm s/rad) per joint group (see :mod:`adherent_lite.sim.joint_control`).
@@ -110,13 +97,3 @@ class PushRecoveryConfig:
         if self.joint_control == "explicit_pd":
             return JointControl.explicit_pd(self.gains)
         return JointControl(pd_gains=self.gains)
-
-
-def postural_configuration(robot=None) -> np.ndarray:
-    """s_bar_0 as a (32,) joint vector in ``robot.joint_names`` order (locked joints at 0)."""
-    robot = robot or icub()
-    s = robot.neutral_joints()
-    for i in robot.joint_indices("controlled"):
-        name = robot.joint_names[i]
-        s[i] = POSTURAL[name.removeprefix("l_").removeprefix("r_")]
-    return s

@@ -18,6 +18,7 @@ _EXPORTS = {
     "JointControl": "joint_control", "DEFAULT_PD_GAINS": "joint_control", "GROUPS": "joint_control",
     "joint_groups": "joint_control",
     "FootContact": "contacts", "ContactState": "contacts",
+    "postural_configuration": "posture", "POSTURAL": "posture",
     "push_response": "probes", "PushResponse": "probes",
     "PHYSICS_DT": "world", "GROUND_HALF_EXTENTS": "world", "quiet_output": "world", "load_pybullet": "world",
 }

@@ -6,7 +6,7 @@ applies external forces on named links, and measures what a robot's estimator wo
 mixed twist (thesis Eq. 1.2.16), joint state and torques, per-foot contact wrenches and CoPs, the
 ZMP and which links touch the ground (:mod:`adherent_lite.sim.contacts`).
 
->>> from adherent_lite.envs import postural_configuration
+>>> from adherent_lite.sim import postural_configuration
 >>> sim = ICubSim()
 >>> s0 = postural_configuration(sim.robot)
 >>> sim.reset(joint_positions=s0)

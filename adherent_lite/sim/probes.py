@@ -43,7 +43,7 @@ def push_response(joint_control=None, force=(50.0, 0.0, 0.0), duration: float = 
     recorded for ``horizon`` s after the end of the push, at 1 kHz. ``x`` is the base displacement
     projected on the horizontal direction of the force.
     """
-    from adherent_lite.envs.config import postural_configuration
+    from adherent_lite.sim.posture import postural_configuration
     from adherent_lite.sim.icub_sim import ICubSim
 
     force = as_array(force, (3,), "force")

@@ -152,7 +152,7 @@ def simulate_walking(script_or_trajectory, duration, speed_scale=0.5, step_scale
     ``footsteps`` (joystick scripts only): one of :data:`FOOTSTEP_SOURCES`. With ``"nominal"`` the
     postural is the fixed standing posture whatever ``postural`` says (the plan has no joints).
     """
-    from adherent_lite.envs.config import postural_configuration
+    from adherent_lite.sim.posture import postural_configuration
     from adherent_lite.kinematics import Kinematics
     from adherent_lite.sim import ICubSim
 
