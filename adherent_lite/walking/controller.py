@@ -32,6 +32,16 @@ measured pose with zero velocity, so that a landing error of a few millimetres d
 stance-foot task into a pull on the CoM task. Measured on 12 forward / 12 left steps at c_v 0.5,
 c_f 0.6 (nominal joystick plan): maximum CoM error 2.3 / 6.4 cm without, 0.5 / 0.5 cm with; maximum
 DCM error 1.7 / 4.1 cm without, 1.6 / 1.8 cm with.
+
+**Walking height** (:attr:`Gains.com_lowering`, ours). The CoM reference starts at the measured
+standing CoM and is lowered by 3 cm during the first second (a smooth C¹ ramp with its velocity as
+feed-forward), and the LIP of the DCM plan uses the lowered height. Without it the MANN's human step
+length (17 cm at c_f = 0.6, the thesis' 16.8 cm of Table 6.2) nearly straightens the trailing knee
+while the CoM is held at the standing height: measured on a MANN forward walk at c_v 0.5, c_f 0.6,
+the stance knee reached −4.7° (straight is 0°, the limit +4°) and the QP turned infeasible at
+8.8 s, the fourth step; with the 3 cm (or 6 cm) lowering the same walk takes 12 steps in 20 s with
+DCM error ≤ 2.5 cm and CoM error ≤ 1.0 cm. The thesis keeps the CoM height constant (Eq. 6.1.12b)
+and does not say at which height; ours starts from s̄₀ of chapter 6, knees bent 30°.
 """
 
 from __future__ import annotations
@@ -70,6 +80,8 @@ class Gains:
     zmp_filter: float = 0.1
     swing_height: float = 0.025
     apex_ratio: float = 0.4
+    com_lowering: float = 0.03
+    lowering_time: float = 1.0
 
 
 @dataclass
@@ -101,11 +113,15 @@ class WalkingController:
         self.kin, self.dt, self.t = kinematics, dt, np.asarray(t, float)
         self.ground_z = float(ground_z)
         initial_com = np.asarray(initial_com, float)
-        self.plan = DCMPlan(steps, com_height, initial_com=initial_com[:2])
+        if not (0.0 <= gains.com_lowering < com_height) or not gains.lowering_time > 0.0:
+            raise ValueError(f"gains.com_lowering must be in [0, com_height = {com_height:.3f}) m and "
+                             f"gains.lowering_time > 0; got {gains.com_lowering}, {gains.lowering_time}")
+        self.plan = DCMPlan(steps, com_height - gains.com_lowering, initial_com=initial_com[:2])
         self.ref = self.plan.sample(self.t)
         self.feet = plan_swing_feet(steps, self.t, height=gains.swing_height, apex_ratio=gains.apex_ratio)
         self.omega = self.plan.omega
         self.com_z = initial_com[2]
+        self._lowering = (gains.com_lowering, gains.lowering_time)
         self.dcm_controller = DCMController(self.omega, dt, kp=gains.dcm)
         self.zmp_com = ZMPCoMController(self.omega, dt, k_com=gains.com, k_zmp=gains.zmp)
         self.zmp_com.reset(initial_com[:2])
@@ -124,6 +140,13 @@ class WalkingController:
             measured = self.kin.frame_pose(SOLE_FRAMES[stance])[:2, 3] - self.offset
             self.offset = self.feet[stance].position[k, :2] - measured
         self._stance = stance
+
+    def com_height(self, k: int) -> tuple[float, float]:
+        """CoM height reference and its rate at sample k: the standing height lowered by
+        ``com_lowering`` along the smooth step 3u² − 2u³, u = t / ``lowering_time`` (module docstring)."""
+        drop, duration = self._lowering
+        u = min(max(self.t[k] - self.t[0], 0.0) / duration, 1.0)
+        return self.com_z - drop * u * u * (3.0 - 2.0 * u), -drop * 6.0 * u * (1.0 - u) / duration
 
     def foot_targets(self, k: int) -> list[FootTarget]:
         """The swing-foot planner's sole poses and mixed velocities at sample k, left then right."""
@@ -166,9 +189,9 @@ class WalkingController:
             for i, foot in enumerate(("left", "right")):
                 if self.feet[foot].in_contact[k]:
                     targets[i] = FootTarget(kin.frame_pose(SOLE_FRAMES[foot]))
-        nu_star = self.qp.solve(targets, np.r_[com_cmd, self.com_z], np.r_[com_dot_cmd, 0.0],
-                                s_ref, s_dot_ref)
+        z, z_dot = self.com_height(k)
+        nu_star = self.qp.solve(targets, np.r_[com_cmd, z], np.r_[com_dot_cmd, z_dot], s_ref, s_dot_ref)
         o = self.offset
-        log = StepLog(com=com - np.r_[o, 0.0], com_desired=np.r_[com_cmd - o, self.com_z], dcm=dcm - o,
+        log = StepLog(com=com - np.r_[o, 0.0], com_desired=np.r_[com_cmd - o, z], dcm=dcm - o,
                       dcm_desired=ref.dcm[k] - o, zmp=raw - o, zmp_desired=zmp_des - o)
         return nu_star[6:], log
