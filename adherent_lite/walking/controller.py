@@ -36,12 +36,13 @@ DCM error 1.7 / 4.1 cm without, 1.6 / 1.8 cm with.
 **Walking height** (:attr:`Gains.com_lowering`, ours). The CoM reference starts at the measured
 standing CoM and is lowered by 3 cm during the first second (a smooth C¹ ramp with its velocity as
 feed-forward), and the LIP of the DCM plan uses the lowered height. Without it the MANN's human step
-length (17 cm at c_f = 0.6, the thesis' 16.8 cm of Table 6.2) nearly straightens the trailing knee
-while the CoM is held at the standing height: measured on a MANN forward walk at c_v 0.5, c_f 0.6,
-the stance knee reached −4.7° (straight is 0°, the limit +4°) and the QP turned infeasible at
-8.8 s, the fourth step; with the 3 cm (or 6 cm) lowering the same walk takes 12 steps in 20 s with
-DCM error ≤ 2.5 cm and CoM error ≤ 1.0 cm. The thesis keeps the CoM height constant (Eq. 6.1.12b)
-and does not say at which height; ours starts from s̄₀ of chapter 6, knees bent 30°.
+(17 cm from foot to foot at c_f = 0.6, as the thesis' 16.8 cm of Table 6.2; a swing foot moves twice
+that) nearly straightens the trailing knee while the CoM is held at the standing height: measured
+on a MANN forward walk at c_v 0.5, c_f 0.6, the stance knee reached −4.7° (straight is 0°, the limit
++4°) and the QP turned infeasible at 8.8 s, the fourth step; with the 3 cm (or 6 cm) lowering the
+same walk takes 12 steps in 20 s (11 in 18 s) with DCM error ≤ 2.5 cm and CoM error ≤ 1.2 cm. The
+thesis keeps the CoM height constant (Eq. 6.1.12b) and does not say at which height; ours starts
+from s̄₀ of chapter 6, knees bent 30°.
 """
 
 from __future__ import annotations

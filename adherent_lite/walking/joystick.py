@@ -6,11 +6,12 @@ A :class:`JoystickScript` is a list of ``(start time [s], motion direction, faci
 directions 2D in the robot's local frame (x forward, y left), held until the next entry; a zero
 motion direction means "stand". :meth:`JoystickScript.at` gives the input at any time.
 
-Two sources turn a script into a whole-body trajectory:
+Two sources turn a script into footsteps:
 
 * the trained MANN (:func:`mann_trajectory`, :class:`~adherent_lite.mann.TrajectoryGenerator` at
-  60 Hz) when its weights are shipped (``adherent_lite.mann.load_pretrained_mann``);
-* otherwise :func:`nominal_footsteps`, a plain footstep plan at the thesis' nominal step sizes and
+  60 Hz; weights shipped in ``data/mann/``, ``adherent_lite.mann.load_pretrained_mann``), the
+  whole-body trajectory of ADHERENT and the default of :func:`~adherent_lite.walking.simulate_walking`;
+* :func:`nominal_footsteps`, a plain footstep plan at the thesis' nominal step sizes and
   speeds of iCub v2.7 (§6.4.3: forward f 28 cm at v 0.525 m/s, backward 19.5 cm at 0.175 m/s, side
   17.5 cm at 0.24 m/s), f being a swing foot's displacement and a step lasting f / v (swing plus the
   following double support, a third of it).
@@ -140,13 +141,25 @@ def nominal_footsteps(script: JoystickScript, duration, *, step_width=0.14, init
 def mann_trajectory(script: JoystickScript, duration, model=None, robot=None, time_scale=1.0):
     """The MANN-generated trajectory (60 Hz :class:`~adherent_lite.retarget.RetargetedTrajectory`)
     for ``script`` over ``duration`` seconds; ``model`` default ``load_pretrained_mann()``;
-    ``time_scale`` as in :func:`nominal_footsteps`."""
+    ``time_scale`` as in :func:`nominal_footsteps`.
+
+    The network runs one sample a frame, on one torch thread (the caller's setting is restored
+    after): measured on 2 busy cores, 9 s of forward walking took 5.6 s with torch's default 2
+    threads and 1.0 s with one.
+    """
+    import torch
+
     from adherent_lite.mann import TrajectoryGenerator, load_pretrained_mann
 
     duration = as_positive(duration, "duration")
     gen = TrajectoryGenerator(model if model is not None else load_pretrained_mann(), robot=robot)
     n = int(round(duration * 60))
-    for i in range(n):
-        motion, facing = script.at(i / 60 / time_scale)
-        gen.step(motion_direction=motion, facing_direction=facing)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        for i in range(n):
+            motion, facing = script.at(i / 60 / time_scale)
+            gen.step(motion_direction=motion, facing_direction=facing)
+    finally:
+        torch.set_num_threads(threads)
     return gen.trajectory()

@@ -2,7 +2,9 @@
 
 Taught in ``book/09_adherent_walking.ipynb``.
 
-Source → footstep and postural extractors → trajectory scaling (§6.4.3) →
+Source (:func:`walking_source`: the shipped MANN for a joystick script by default, the nominal
+joystick plan on request, or a retargeted trajectory) → footstep and postural extractors →
+trajectory scaling (§6.4.3) →
 :class:`~adherent_lite.walking.controller.WalkingController` at 100 Hz → joint position references
 for :class:`~adherent_lite.sim.ICubSim` (physics at 1 kHz).
 
@@ -17,6 +19,7 @@ from __future__ import annotations
 import time
 import warnings
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -32,7 +35,8 @@ PHYSICS_PER_CONTROL = 10
 SETTLE = 1.0
 MIN_HEIGHT_RATIO, MIN_COVERED = 0.6, 0.7
 
-__all__ = ["WalkingResult", "simulate_walking", "walking_success"]
+__all__ = ["WalkingResult", "WalkingSource", "simulate_walking", "walking_source", "walking_success",
+           "FOOTSTEP_SOURCES"]
 
 
 def walking_success(fell: bool, min_base_height: float, standing_height: float, covered: float) -> bool:
@@ -42,7 +46,11 @@ def walking_success(fell: bool, min_base_height: float, standing_height: float, 
 
 @dataclass
 class WalkingResult:
-    """One simulated walk; arrays over the N control instants ``t`` (fields of the issue's API)."""
+    """One simulated walk; arrays over the N control instants ``t`` (fields of the issue's API).
+
+    ``base_positions`` (N, 3) and ``base_poses`` (N, 4, 4) are the measured world position and pose
+    ᴵH_B of ``root_link``; ``footsteps`` the plan in the world frame.
+    :func:`~adherent_lite.walking.animation.walking_animation` replays a result in meshcat."""
 
     fell: bool
     t: np.ndarray
@@ -53,6 +61,7 @@ class WalkingResult:
     zmp: np.ndarray
     zmp_desired: np.ndarray
     base_positions: np.ndarray
+    base_poses: np.ndarray
     footsteps: list
     joint_positions: np.ndarray
     postural: np.ndarray
@@ -71,6 +80,12 @@ class WalkingResult:
     @property
     def success(self) -> bool:
         return walking_success(self.fell, float(self.base_positions[:, 2].min()), self.standing_height, self.covered)
+
+    def summary(self) -> str:
+        """One line: source, steps, success (or the failure) and the largest DCM and CoM errors."""
+        outcome = "success" if self.success else f"failure ({self.failure or f'covered {self.covered:.0%}'})"
+        return (f"{self.source}: {self.n_steps} steps, {outcome}, max DCM error {self.error('dcm').max() * 100:.1f} cm, "
+                f"max CoM error {self.error('com').max() * 100:.1f} cm")
 
     def error(self, name: str) -> np.ndarray:
         """(N,) planar norm of measured − desired for ``name`` in ("com", "dcm", "zmp")."""
@@ -98,28 +113,46 @@ def _mid_frame(poses_l, poses_r) -> np.ndarray:
 FOOTSTEP_SOURCES = ("auto", "mann", "nominal")
 """Where a joystick script's footsteps come from: the MANN generator (``"mann"``), the nominal plan of
 :func:`~adherent_lite.walking.joystick.nominal_footsteps` (``"nominal"``), or MANN when trained weights
-are shipped and the nominal plan otherwise (``"auto"``)."""
+are shipped (they are, in ``data/mann/``) and the nominal plan otherwise (``"auto"``, the default)."""
 
 
-def _source(script_or_trajectory, duration, postural, robot, time_scale, footsteps="auto"):
-    """(nominal footsteps in the source frame, source mid-feet frame, postural extractor or None, name)."""
+class WalkingSource(NamedTuple):
+    """The controller's inputs from one source: unscaled ``steps`` in the source's frame, that
+    frame's mid-feet pose ``frame`` (4, 4) at the start, the ``postural`` extractor (None for the
+    nominal plan, which has no joints) and the source's ``name``."""
+
+    steps: list
+    frame: np.ndarray
+    postural: PosturalExtractor | None
+    name: str
+
+
+def walking_source(script_or_trajectory, duration, robot, time_scale=1.0, footsteps="auto",
+                   warn_fixed=True) -> WalkingSource:
+    """Footsteps and postural of a joystick script (``footsteps`` one of :data:`FOOTSTEP_SOURCES`) or of a
+    :class:`~adherent_lite.retarget.RetargetedTrajectory`, over ``duration`` seconds of nominal time
+    (``time_scale`` c_v: the script's times are those of the scaled walk). ``warn_fixed``: warn when
+    ``"auto"`` falls back to the nominal plan (no shipped MANN), whose postural is fixed."""
     from adherent_lite.kinematics import Kinematics
     from adherent_lite.retarget.trajectory import RetargetedTrajectory
 
+    footsteps = as_choice(footsteps, "footsteps", FOOTSTEP_SOURCES)
     traj = script_or_trajectory
+    nominal = "nominal joystick plan"
     if isinstance(traj, JoystickScript):
         if footsteps == "nominal":
-            return nominal_footsteps(traj, duration, time_scale=time_scale), np.eye(4), None, "nominal joystick plan"
+            return WalkingSource(nominal_footsteps(traj, duration, time_scale=time_scale), np.eye(4), None, nominal)
         try:
             traj = mann_trajectory(traj, duration, robot=robot, time_scale=time_scale)
         except FileNotFoundError:
             if footsteps == "mann":
                 raise
-            if postural == "mann":
+            if warn_fixed:
                 warnings.warn("no trained MANN shipped in data/mann/: footsteps come from the nominal joystick "
                               "plan (adherent_lite.walking.joystick.nominal_footsteps) and the postural is fixed",
                               stacklevel=3)
-            return nominal_footsteps(script_or_trajectory, duration, time_scale=time_scale), np.eye(4), None, "nominal joystick plan"
+            return WalkingSource(nominal_footsteps(script_or_trajectory, duration, time_scale=time_scale), np.eye(4),
+                                 None, nominal)
         name = "MANN"
     elif isinstance(traj, RetargetedTrajectory):
         name = f"trajectory ({traj.source or 'retargeted'})"
@@ -135,14 +168,17 @@ def _source(script_or_trajectory, duration, postural, robot, time_scale, footste
     soles = {f: np.array(v) for f, v in soles.items()}
     steps = extract_footsteps(traj.t, traj.support_foot, soles)
     t_post = traj.t - traj.t[0] + 1.0  # extract_footsteps' initial double support
-    return steps, _mid_frame(soles["left"][0], soles["right"][0]), PosturalExtractor(t_post, traj.joint_positions), name
+    return WalkingSource(steps, _mid_frame(soles["left"][0], soles["right"][0]),
+                         PosturalExtractor(t_post, traj.joint_positions), name)
 
 
-def simulate_walking(script_or_trajectory, duration, speed_scale=0.5, step_scale=0.6, postural="mann", seed=0, *,
+def simulate_walking(script_or_trajectory, duration=12.0, speed_scale=0.5, step_scale=0.6, postural="mann", seed=0, *,
                      solver="daqp", gains: Gains = Gains(), sim=None, footsteps: str = "auto") -> WalkingResult:
     """Walk the simulated iCub along a joystick script or a trajectory for ``duration`` seconds.
 
-    ``speed_scale`` c_v and ``step_scale`` c_f in (0, 1] (§6.4.3); ``postural`` "mann" (the source's
+    The defaults are ADHERENT as the book runs it: a joystick script goes through the shipped MANN
+    (chapter 8), whose support-foot changes give the footsteps and whose torso and arm joints give
+    the postural. ``speed_scale`` c_v and ``step_scale`` c_f in (0, 1] (§6.4.3); ``postural`` "mann" (the source's
     torso and arm joints, interpolated, blended in from the standing posture during the initial
     double support; the legs keep the standing posture: measured on a retargeted synthetic forward
     walk, the source's straighter human knees and hip rolls as leg postural tipped the robot over
@@ -163,7 +199,8 @@ def simulate_walking(script_or_trajectory, duration, speed_scale=0.5, step_scale
     as_rng(seed)
     sim = sim or ICubSim()
     robot = sim.robot
-    steps, H_src, extractor, name = _source(script_or_trajectory, duration * c_v, postural, robot, c_v, footsteps)
+    steps, H_src, extractor, name = walking_source(script_or_trajectory, duration * c_v, robot, c_v, footsteps,
+                                                   warn_fixed=postural == "mann")
     steps = scale_footsteps(steps, c_v, c_f)
     contact_schedule(steps)  # a clear error for an empty or broken plan
 
@@ -203,7 +240,7 @@ def simulate_walking(script_or_trajectory, duration, speed_scale=0.5, step_scale
         elapsed = time.perf_counter() - start
         sim.set_joint_references(s_des, s_dot)
         sim.step(PHYSICS_PER_CONTROL)
-        log.append((entry, H[:3, 3].copy(), s.copy(), s_ref, elapsed))
+        log.append((entry, H.copy(), s.copy(), s_ref, elapsed))
         if sim.links_touching_ground():
             failure = f"{sorted(sim.links_touching_ground())} touched the ground at t = {tk:.2f} s"
             break
@@ -211,7 +248,8 @@ def simulate_walking(script_or_trajectory, duration, speed_scale=0.5, step_scale
             failure = f"base below 60 % of its standing height at t = {tk:.2f} s"
             break
     n = len(log)
-    base = np.array([e[1] for e in log])
+    poses = np.array([e[1] for e in log]).reshape(-1, 4, 4)
+    base = poses[:, :3, 3]
     planned = steps_midpoint(steps, t[-1]) - steps_midpoint(steps, 0.0)
     moved = base[-1, :2] - base[0, :2]
     covered = 1.0 if np.linalg.norm(planned) < 0.05 else float(moved @ planned / (planned @ planned))
@@ -219,7 +257,7 @@ def simulate_walking(script_or_trajectory, duration, speed_scale=0.5, step_scale
         fell=bool(failure), t=t[:n], com=np.array([e[0].com for e in log]),
         com_desired=np.array([e[0].com_desired for e in log]), dcm=np.array([e[0].dcm for e in log]),
         dcm_desired=np.array([e[0].dcm_desired for e in log]), zmp=np.array([e[0].zmp for e in log]),
-        zmp_desired=np.array([e[0].zmp_desired for e in log]), base_positions=base, footsteps=steps,
+        zmp_desired=np.array([e[0].zmp_desired for e in log]), base_positions=base, base_poses=poses, footsteps=steps,
         joint_positions=np.array([e[2] for e in log]), postural=np.array([e[3] for e in log]),
         control_step_time=np.array([e[4] for e in log]), source=name, covered=covered, standing_height=standing,
         failure=failure, planned_com=ctrl.ref.com[:n])
