@@ -148,5 +148,31 @@ def test_cli_default_data_is_the_chapter_dataset(tmp_path, monkeypatch):
 
     monkeypatch.setattr(dataset, "build_dataset", lambda **kw: calls.append(kw) or Fake())
     assert main(["train-mann", "--out", str(tmp_path), "--epochs", "1", "--quiet", "--scale", "0.1"]) == 0
-    assert calls == [{"seed": 0, "scale": 0.1, "progress": False}]
+    assert calls == [{"seed": 0, "scale": 0.1, "crouching": False, "progress": False}]
     assert load_mann(tmp_path / "mann.pt").metadata["data"] == "build_dataset(seed=0, scale=0.1)"
+
+
+def test_cli_crouching_builds_the_crouching_dataset(tmp_path, monkeypatch):
+    import adherent_lite.mann.dataset as dataset
+    from adherent_lite.cli import main
+    from adherent_lite.mann.features import HEAD_LAYOUT
+    from adherent_lite.mann.model import load_mann
+
+    calls = []
+
+    class Fake:
+        def split(self, name):
+            n = 30 if name == "train" else 6
+            X = np.random.default_rng(0).normal(size=(n, HEAD_LAYOUT.input_size))
+            X[:, HEAD_LAYOUT.x["s_prev"]] = 0.25  # the joints, where standing_posture must read them
+            X[:, HEAD_LAYOUT.x["V"]] = 0.0
+            X[:, HEAD_LAYOUT.x["s_dot_prev"]] = 0.0
+            return X, np.zeros((n, HEAD_LAYOUT.output_size))
+
+    monkeypatch.setattr(dataset, "build_dataset", lambda **kw: calls.append(kw) or Fake())
+    assert main(["train-mann", "--out", str(tmp_path), "--epochs", "1", "--quiet", "--crouching"]) == 0
+    assert calls == [{"seed": 0, "scale": 1.0, "crouching": True, "progress": False}]
+    model = load_mann(tmp_path / "mann.pt")
+    assert (model.input_size, model.output_size) == (161, 113)
+    assert model.metadata["data"] == "build_dataset(seed=0, scale=1, crouching=True)"
+    assert np.allclose(model.metadata["initial_joints"], 0.25)

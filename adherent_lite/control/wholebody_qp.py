@@ -125,12 +125,15 @@ class WholeBodyQP:
         self.last = None
 
     # ---- building Eq. (6.2.2) ------------------------------------------------------------------
-    def build(self, feet_targets, com_ref, com_dot_ref, s_ref, s_dot_ref):
+    def build(self, feet_targets, com_ref, com_dot_ref, s_ref, s_dot_ref, torso=True):
         """(P, q, A, b, lb, ub) of the QP at the kinematics' current state (call ``kinematics.update`` first).
 
         ``feet_targets`` a sequence of :class:`FootTarget` (one per ``feet`` frame); ``com_ref``,
-        ``com_dot_ref`` (3,); ``s_ref``, ``s_dot_ref`` (n,) the postural reference (whole robot).
+        ``com_dot_ref`` (3,); ``s_ref``, ``s_dot_ref`` (n,) the postural reference (whole robot);
+        ``torso`` False drops the torso roll/pitch task (thesis §6.3.2: off while crouching).
         """
+        if not isinstance(torso, (bool, np.bool_)):
+            raise TypeError(f"torso must be True or False; got {torso!r}")
         kin, g, cols = self.kin, self.gains, self.columns
         n = kin.n_joints
         if len(feet_targets) != len(self.feet):
@@ -154,10 +157,11 @@ class WholeBodyQP:
         J_t = kin.jacobian(self.torso_frame)[3:5, cols]  # roll/pitch rows of the angular velocity
         w_t = g.torso * tilt_error(kin.frame_pose(self.torso_frame)[:3, :3], self.torso_up)[:2]
         s_dot_star = s_dot_ref + g.postural * (s_ref - kin.s[self.controlled])  # Eq. (6.1.19)
-        P = 2 * g.torso_weight * J_t.T @ J_t
+        w_torso = g.torso_weight if torso else 0.0
+        P = 2 * w_torso * J_t.T @ J_t
         P[6:, 6:] += 2 * g.postural_weight * np.eye(self.nc)
         P[np.diag_indices(self.nx)] += self.regularization
-        q = -2 * g.torso_weight * J_t.T @ w_t
+        q = -2 * w_torso * J_t.T @ w_t
         q[6:] -= 2 * g.postural_weight * s_dot_star
         s = kin.s[self.controlled]
         lb = np.maximum(-self.velocity_limit, (self.lower - s) / self.dt)
@@ -165,9 +169,10 @@ class WholeBodyQP:
         lb = np.minimum(lb, ub)  # a joint already beyond a limit may only move back
         return P, q, A, b, lb, ub
 
-    def solve(self, feet_targets, com_ref, com_dot_ref, s_ref, s_dot_ref) -> np.ndarray:
-        """Mixed ν* (6 + n) of Eq. (6.2.2) at the current state; raises :class:`QPInfeasibleError`."""
-        P, q, A, b, lb, ub = self.build(feet_targets, com_ref, com_dot_ref, s_ref, s_dot_ref)
+    def solve(self, feet_targets, com_ref, com_dot_ref, s_ref, s_dot_ref, torso=True) -> np.ndarray:
+        """Mixed ν* (6 + n) of Eq. (6.2.2) at the current state (``torso`` as in :meth:`build`);
+        raises :class:`QPInfeasibleError`."""
+        P, q, A, b, lb, ub = self.build(feet_targets, com_ref, com_dot_ref, s_ref, s_dot_ref, torso)
         x = self.solve_qp(P, q, A, b, lb, ub)
         nu = np.zeros(6 + self.kin.n_joints)
         nu[self.columns] = x

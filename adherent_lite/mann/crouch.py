@@ -74,7 +74,8 @@ THESIS_HEAD_TARGETS = HeadTargets(upright=(-0.0643, 0.8592), crouched=(-0.0643 -
 """Thesis Table 6.4 (left): upright h of the retargeted forward walk, shifted by its crouching difference."""
 
 
-def _check_crouch(crouch) -> bool:
+def check_crouch(crouch) -> bool:
+    """The crouch button as a bool; TypeError for anything but True/False."""
     if not isinstance(crouch, (bool, np.bool_)):
         raise TypeError(f"crouch must be True or False (the button); got {crouch!r}")
     return bool(crouch)
@@ -86,7 +87,7 @@ def desired_head_trajectory(crouch, targets: HeadTargets, n_points: int = N_FUTU
         raise TypeError(f"targets must be a HeadTargets; got {type(targets).__name__}")
     if not isinstance(n_points, (int, np.integer)) or n_points < 1:
         raise ValueError(f"n_points must be a positive integer; got {n_points!r}")
-    h = targets.crouched if _check_crouch(crouch) else targets.upright
+    h = targets.crouched if check_crouch(crouch) else targets.upright
     return np.tile(np.array(h), (int(n_points), 1))
 
 

@@ -46,12 +46,12 @@ interrupted build resumes), the features in ``cache_dir("mann")/dataset_seed<see
 or from a shell: ``python -m adherent_lite.mann.dataset --scale 1.0 --seed 0``. Measured here (2 cores
 shared with other jobs, ``nice -n 10``): the first full build took 16.4 min of wall time, 5.8 min of
 CPU (retargeting 2 × 61.7 min of motion, 440 k frames), peak memory 2.4 GB; the cache holds 260 MB
-of trajectories and a 425 MB feature file, which then loads in 3 s. The crouching dataset at its
-default scale (``build_dataset(crouching=True)``, :data:`CROUCHING_SCALE` = 0.25: 15.3 min upright,
-6.0 min crouched, 0.6 min real before mirroring; 150 996 samples, 26 828 test) took 11.1 min of wall
-time but 2.1 min of CPU (``nice -n 15`` on the loaded machine), peak memory 1.0 GB; its feature file
-is 170 MB and loads in 1 s. Its head targets: upright h = (−0.022, 0.855) m, crouched − upright =
-(−0.115, −0.155) m (thesis Table 6.4: −0.1147, −0.1500).
+of trajectories and a 425 MB feature file, which then loads in 3 s. The crouching dataset
+(``build_dataset(crouching=True)``: 61.7 min upright, 24.1 min crouched and 0.6 min real before
+mirroring; 604 992 samples, 57 100 test), once the upright trajectories were cached, took 3.2 min
+of wall time (2.3 min CPU, retargeting the crouched clips), peak memory 3.7 GB; its feature file is
+680 MB. Its head targets: upright h = (−0.022, 0.855) m, crouched − upright = (−0.115, −0.155) m
+(thesis Table 6.4: −0.1147, −0.1500), measured on the quarter-size build.
 """
 
 from __future__ import annotations
@@ -72,9 +72,6 @@ FORMAT_VERSION = 1
 SPLITS = ("train", "test")
 BLOCK_SECONDS = 20.0
 TEST_FRACTION = 0.1
-CROUCHING_SCALE = 0.25
-"""Default ``scale`` of the crouching dataset (upright Table 5.1 + crouched Table 6.1 clips): a quarter
-of the thesis sizes, 21 minutes of motion before mirroring (build time in the module docstring)."""
 REAL_CLIPS = (  # (file stem in data/mocap/cmu, category, split)
     ("cmu_07_02_walk_daz", "forward", "train"),
     ("cmu_07_04_slow_walk_daz", "forward", "train"),
@@ -244,14 +241,13 @@ def _samples(traj, block: np.ndarray, test: np.ndarray, robot, head: bool):
     return X[keep], Y[keep], frames[keep]
 
 
-def build_dataset(seed: int = 0, scale: float | None = None, *, crouching: bool = False, real: bool = True,
+def build_dataset(seed: int = 0, scale: float = 1.0, *, crouching: bool = False, real: bool = True,
                   block_seconds: float = BLOCK_SECONDS, test_fraction: float = TEST_FRACTION, cache: bool = True,
                   progress: bool | None = None, rebuild: bool = False) -> MannDataset:
     """The MANN dataset (module docstring), loaded from the cache when it was built before.
 
     ``seed`` draws the synthetic clips and the test blocks; ``scale`` is the fraction of the Table
-    5.1 durations (each clip at least 6 s; default 1, or :data:`CROUCHING_SCALE` with
-    ``crouching``); ``crouching`` adds the Table 6.1 clips (crouched walking with transitions,
+    5.1 durations (each clip at least 6 s); ``crouching`` adds the Table 6.1 clips (crouched walking with transitions,
     same ``scale``) and the head block of Eqs. (6.3.1)/(6.3.2) to every sample (X 161, Y 113);
     ``real`` adds the CMU clips; ``block_seconds`` (≥ 10) and ``test_fraction`` shape the split.
     ``cache=False`` neither reads nor writes the feature file (trajectories are still cached);
@@ -266,7 +262,7 @@ def build_dataset(seed: int = 0, scale: float | None = None, *, crouching: bool 
     seed = as_count(seed, "seed", minimum=0)
     if not isinstance(crouching, (bool, np.bool_)):
         raise TypeError(f"crouching must be True or False; got {crouching!r}")
-    scale = as_positive((CROUCHING_SCALE if crouching else 1.0) if scale is None else scale, "scale")
+    scale = as_positive(scale, "scale")
     block_seconds = as_real(block_seconds, "block_seconds", low=10.0)
     test_fraction = as_real(test_fraction, "test_fraction", low=0.0, high=0.5)
     tag = (f"dataset{'_crouching' if crouching else ''}_seed{seed}_scale{scale:g}{'' if real else '_synthetic'}"
@@ -310,8 +306,7 @@ def main(argv=None) -> int:
     """``python -m adherent_lite.mann.dataset``: build (or load) the MANN dataset and print its table."""
     parser = argparse.ArgumentParser(prog="python -m adherent_lite.mann.dataset", description=main.__doc__)
     parser.add_argument("--seed", type=int, default=0, help="synthetic clips and test blocks (default 0)")
-    parser.add_argument("--scale", type=float, default=None,
-                        help=f"fraction of the Table 5.1/6.1 durations (default 1; {CROUCHING_SCALE} with --crouching)")
+    parser.add_argument("--scale", type=float, default=1.0, help="fraction of the Table 5.1/6.1 durations (default 1)")
     parser.add_argument("--crouching", action="store_true", help="add the Table 6.1 crouched clips and head features")
     parser.add_argument("--no-real", action="store_true", help="synthetic clips only")
     parser.add_argument("--rebuild", action="store_true", help="recompute the features even if cached")

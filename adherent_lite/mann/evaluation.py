@@ -48,17 +48,19 @@ class JointRMSE:
 def joint_rmse(Y_hat, Y, X) -> JointRMSE:
     """One-step joint-position RMSE of predictions ``Y_hat`` (N, 101) against ``Y`` (N, 101), and of
     the persistence baseline s_{i−1} read from the inputs ``X`` (N, 137) (layout of
-    :data:`~adherent_lite.mann.features.LAYOUT`)."""
-    from adherent_lite.mann.features import LAYOUT
+    :data:`~adherent_lite.mann.features.LAYOUT`; with the crouching head block, (N, 113) and
+    (N, 161), :data:`~adherent_lite.mann.features.HEAD_LAYOUT`)."""
+    from adherent_lite.mann.features import HEAD_LAYOUT, LAYOUT
 
     Y = np.asarray(Y, dtype=float)
-    if Y.ndim != 2 or Y.shape[1] != LAYOUT.output_size or Y.shape[0] < 1:
-        raise ValueError(f"Y must have shape (N, {LAYOUT.output_size}); got {Y.shape}")
+    layout = HEAD_LAYOUT if Y.ndim == 2 and Y.shape[1] == HEAD_LAYOUT.output_size else LAYOUT
+    if Y.ndim != 2 or Y.shape[1] != layout.output_size or Y.shape[0] < 1:
+        raise ValueError(f"Y must have shape (N, {LAYOUT.output_size}) or (N, {HEAD_LAYOUT.output_size}); got {Y.shape}")
     Y_hat = as_array(Y_hat, Y.shape, "Y_hat")
-    X = as_array(X, (Y.shape[0], LAYOUT.input_size), "X")
-    s = Y[:, LAYOUT.y["s"]]
-    err_mann = np.degrees(Y_hat[:, LAYOUT.y["s"]] - s)
-    err_pers = np.degrees(X[:, LAYOUT.x["s_prev"]] - s)
+    X = as_array(X, (Y.shape[0], layout.input_size), "X")
+    s = Y[:, layout.y["s"]]
+    err_mann = np.degrees(Y_hat[:, layout.y["s"]] - s)
+    err_pers = np.degrees(X[:, layout.x["s_prev"]] - s)
     rms = lambda e, axis=None: np.sqrt(np.mean(e ** 2, axis=axis))
     return JointRMSE(float(rms(err_mann)), float(rms(err_pers)), rms(err_mann, 0), rms(err_pers, 0))
 
@@ -96,9 +98,10 @@ def rollout_error(model, trajectory, seconds: float = 10.0, robot=None) -> dict:
 def generate(model, script, duration: float = 10.0, **generator_options):
     """Run a :class:`~adherent_lite.mann.generator.TrajectoryGenerator` for ``duration`` seconds.
 
-    ``script``: [(start time [s], motion_direction, facing_direction), ...] in increasing start times,
-    the first at 0; each command holds until the next. Returns the generator (its ``trajectory()``,
-    ``states``).
+    ``script``: [(start time [s], motion_direction, facing_direction[, crouch]), ...] in increasing
+    start times, the first at 0; each command holds until the next; the optional ``crouch`` is the
+    crouch button (thesis §6.3.2, a crouching model only). Returns the generator (its
+    ``trajectory()``, ``states``).
     """
     from adherent_lite.mann.features import FPS
     from adherent_lite.mann.generator import TrajectoryGenerator
@@ -106,13 +109,13 @@ def generate(model, script, duration: float = 10.0, **generator_options):
     duration = as_positive(duration, "duration")
     script = list(script)
     starts = np.array([float(c[0]) for c in script]) if script else np.zeros(0)
-    if not script or starts[0] != 0.0 or np.any(np.diff(starts) <= 0):
-        raise ValueError("script must be a non-empty list of (start, motion, facing) with increasing starts, "
-                         "the first at 0")
+    if not script or starts[0] != 0.0 or np.any(np.diff(starts) <= 0) or any(len(c) not in (3, 4) for c in script):
+        raise ValueError("script must be a non-empty list of (start, motion, facing[, crouch]) with increasing "
+                         "starts, the first at 0")
     gen = TrajectoryGenerator(model, **generator_options)
     for k in range(1, int(round(duration * FPS)) + 1):
-        _, motion, facing = script[int(np.searchsorted(starts, k / FPS, side="right")) - 1]
-        gen.step(motion, facing)
+        command = script[int(np.searchsorted(starts, k / FPS, side="right")) - 1]
+        gen.step(command[1], command[2], crouch=command[3] if len(command) == 4 else False)
     return gen
 
 
@@ -169,17 +172,47 @@ def footstep_displacement(steps: Footsteps, direction) -> float:
     return float(np.mean(distances))
 
 
-def direction_tests(model, duration: float = 10.0, robot=None, **generator_options) -> dict[str, dict]:
+def direction_tests(model, duration: float = 10.0, robot=None, crouch: bool = False,
+                    **generator_options) -> dict[str, dict]:
     """The 10 s forward / backward / left / right generations of Figs. 5.6–5.9: for each, the
     generator, its footsteps, the mean footstep displacement [m] (NaN when no foot stepped twice)
-    and the distance travelled along the commanded direction [m]. ``generator_options`` go to the
-    :class:`~adherent_lite.mann.generator.TrajectoryGenerator` (e.g. ``joystick_axes``)."""
+    and the distance travelled along the commanded direction [m]. ``crouch``: the crouch button
+    held throughout (a crouching model; thesis §6.4.5 could not walk sideways crouched).
+    ``generator_options`` go to the :class:`~adherent_lite.mann.generator.TrajectoryGenerator`
+    (e.g. ``joystick_axes``)."""
     out = {}
     for name, direction in DIRECTIONS.items():
-        gen = generate(model, [(0.0, direction, (1.0, 0.0))], duration, robot=robot, **generator_options)
+        gen = generate(model, [(0.0, direction, (1.0, 0.0), crouch)], duration, robot=robot, **generator_options)
         steps = footsteps(gen.trajectory(), gen.robot)
         stepped = any(np.sum(steps.feet == foot) > 1 for foot in ("left", "right"))
         travelled = gen.states[-1].base_pose[:2, 3] - gen.states[0].base_pose[:2, 3]
         out[name] = {"generator": gen, "footsteps": steps, "travelled_m": float(np.dot(travelled, direction)),
                      "displacement_m": footstep_displacement(steps, direction) if stepped else float("nan")}
     return out
+
+
+def crouch_report(model, duration: float = 10.0, transition_script=None, robot=None) -> dict:
+    """What chapter 10 compares between crouching MANNs (e.g. K = 4 and K = 8), as plain numbers:
+
+    * ``directions``: :func:`direction_tests` upright and with the crouch button held (keys
+      ``forward`` … ``right`` and ``forward_crouched`` …): distance travelled along the command
+      [m], mean footstep displacement [m], number of footsteps;
+    * ``table_6_4``: :func:`~adherent_lite.walking.crouching.generated_head` of the
+      ``transition_script`` generation (default: stand 1 s, walk forward upright until 8 s, then
+      crouched until 20 s), with its blending coefficients θ (``blending`` (N, K)) for Fig. 6.15.
+    """
+    from adherent_lite.walking.crouching import generated_head
+
+    script = transition_script or [(0.0, (0.0, 0.0), (1.0, 0.0)), (1.0, (1.0, 0.0), (1.0, 0.0)),
+                                   (8.0, (1.0, 0.0), (1.0, 0.0), True)]
+    directions = {}
+    for crouch in (False, True):
+        for name, r in direction_tests(model, duration, robot=robot, crouch=crouch).items():
+            directions[name + ("_crouched" if crouch else "")] = {
+                "travelled_m": r["travelled_m"], "displacement_m": r["displacement_m"],
+                "footsteps": int(len(r["footsteps"].times))}
+    ends = [c[0] for c in script]
+    gen = generate(model, script, max(20.0, ends[-1] + 6.0), robot=robot)
+    traj = gen.trajectory()
+    return {"directions": directions, "table_6_4": generated_head(traj), "t": traj.t,
+            "blending": traj.metadata["blending"], "trajectory": traj}

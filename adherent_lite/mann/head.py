@@ -77,14 +77,20 @@ def head_statistics(trajectory, crouched, walking=None, robot=None) -> dict:
     (positive when crouching leans the head forward and lowers it, as in Table 6.4).
     """
     _check(trajectory)
-    n = trajectory.n_frames
+    return compare_head(head_features(trajectory, robot), crouched, walking)
+
+
+def compare_head(h, crouched, walking=None) -> dict:
+    """The Table 6.4 means of :func:`head_statistics` from per-frame h (N, 2) and the (N,) boolean
+    masks ``crouched`` and ``walking`` (default all): for retargeted, generated or controlled motion."""
+    h = as_array(h, ("n", 2), "h")
+    n = h.shape[0]
     crouched = _mask(crouched, n, "crouched")
     walking = np.ones(n, bool) if walking is None else _mask(walking, n, "walking")
     groups = {"crouched": crouched & walking, "upright": ~crouched & walking}
     for name, rows in groups.items():
         if not rows.any():
-            raise ValueError(f"the trajectory has no {name} walking frames: the comparison needs both")
-    h = head_features(trajectory, robot)
+            raise ValueError(f"the motion has no {name} walking frames: the comparison needs both")
     out = {name: tuple(float(v) for v in h[rows].mean(0)) for name, rows in groups.items()}
     out["difference"] = tuple(u - c for u, c in zip(out["upright"], out["crouched"]))
     out["frames"] = tuple(int(rows.sum()) for rows in groups.values())

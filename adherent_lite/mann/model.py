@@ -226,13 +226,18 @@ def load_mann(path: str | os.PathLike) -> MANN:
 
 
 PRETRAINED = ("mann", "mann_icub_v2_7.pt")
+PRETRAINED_CROUCHING = ("mann", "mann_icub_v2_7_crouching.pt")
 
 
-def load_pretrained_mann() -> MANN:
-    """The MANN shipped in ``data/mann/`` (provenance in ``data/README.md`` and in ``.metadata``)."""
+def load_pretrained_mann(crouching: bool = False) -> MANN:
+    """The MANN shipped in ``data/mann/`` (provenance in ``data/README.md`` and in ``.metadata``):
+    the upright one of chapter 8 (137 → 101), or with ``crouching`` the one trained on upright and
+    crouched walking with the head features of thesis §6.3.2 (161 → 113; chapter 10)."""
     from adherent_lite.budget import data_path
 
-    return load_mann(data_path(*PRETRAINED))
+    if not isinstance(crouching, (bool, np.bool_)):
+        raise TypeError(f"crouching must be True or False; got {crouching!r}")
+    return load_mann(data_path(*(PRETRAINED_CROUCHING if crouching else PRETRAINED)))
 
 
 def check_features(X, size: int, name: str) -> np.ndarray:

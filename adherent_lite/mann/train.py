@@ -217,13 +217,15 @@ def model_from_checkpoint(path) -> MANN:
 def standing_posture(X) -> np.ndarray:
     """Median joint posture s_{i−1} of the input rows where the robot stands (current ground speed
     < 2 cm/s, joint speeds < 0.1 rad/s), the generator's starting posture; the median of all rows
-    when none stands."""
-    from adherent_lite.mann.features import CURRENT, LAYOUT
+    when none stands. The layout (with or without the crouching head block) follows X's width."""
+    from adherent_lite.mann.features import CURRENT, HEAD_LAYOUT, LAYOUT
 
     X = as_finite_array(X, "X", ndim=(2,))
-    speed = np.hypot(*LAYOUT.points(X[:, LAYOUT.x["V"]])[:, CURRENT].T)
-    still = (speed < 0.02) & (np.abs(X[:, LAYOUT.x["s_dot_prev"]]).max(1) < 0.1)
-    return np.median(X[still if still.any() else slice(None), LAYOUT.x["s_prev"]], axis=0)
+    layout = HEAD_LAYOUT if X.shape[1] == HEAD_LAYOUT.input_size else LAYOUT
+    check_features(X, layout.input_size, "X")
+    speed = np.hypot(*layout.points(X[:, layout.x["V"]])[:, CURRENT].T)
+    still = (speed < 0.02) & (np.abs(X[:, layout.x["s_dot_prev"]]).max(1) < 0.1)
+    return np.median(X[still if still.any() else slice(None), layout.x["s_prev"]], axis=0)
 
 
 def _read_features(path) -> dict:
@@ -247,6 +249,8 @@ def train_mann_main(argv=None) -> int:
                         "Y_train (optionally X_test, Y_test), or a MannDataset file (X, Y, test); default: "
                         "build_dataset(seed=--data-seed, scale=--scale) of adherent_lite.mann.dataset")
     parser.add_argument("--scale", type=float, default=1.0, help="dataset scale when --data is not given")
+    parser.add_argument("--crouching", action="store_true", help="when --data is not given: the crouching "
+                        "dataset (upright + Table 6.1 crouched clips, head features: 161 inputs, 113 outputs)")
     parser.add_argument("--data-seed", type=int, default=0, help="dataset seed when --data is not given")
     parser.add_argument("--out", required=True, help="run folder: checkpoint.pt, mann.pt, history.json")
     parser.add_argument("--epochs", type=int, default=None, help="default: budget(default=3, full=150)")
@@ -262,10 +266,11 @@ def train_mann_main(argv=None) -> int:
     if args.data is None:
         from adherent_lite.mann.dataset import build_dataset
 
-        ds = build_dataset(seed=args.data_seed, scale=args.scale, progress=not args.quiet)
+        scale = args.scale
+        ds = build_dataset(seed=args.data_seed, scale=scale, crouching=args.crouching, progress=not args.quiet)
         (X_train, Y_train), (X_test, Y_test) = ds.split("train"), ds.split("test")
         arrays = {"X_train": X_train, "Y_train": Y_train, "X_test": X_test, "Y_test": Y_test}
-        args.data = f"build_dataset(seed={args.data_seed}, scale={args.scale:g})"
+        args.data = f"build_dataset(seed={args.data_seed}, scale={scale:g}{', crouching=True' if args.crouching else ''})"
     else:
         arrays = _read_features(args.data)
     stride = as_count(args.stride, "--stride")

@@ -51,8 +51,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from adherent_lite.checks import as_array
 from adherent_lite.control import DCMController, DCMPlan, ZMPCoMController, plan_swing_feet
 from adherent_lite.control.wholebody_qp import FootTarget, QPGains, WholeBodyQP
+from adherent_lite.mann.head import HEAD_FRAME
 
 SOLE_FRAMES = {"left": "l_sole", "right": "r_sole"}
 CHEST_UP = np.array([0.0, 1.0, 0.0])
@@ -87,7 +89,8 @@ class Gains:
 
 @dataclass
 class StepLog:
-    """What one control step measured and commanded (ground-plane components are (2,))."""
+    """What one control step measured and commanded (ground-plane components are (2,); ``head`` the
+    (3,) world position of the head frame)."""
 
     com: np.ndarray
     com_desired: np.ndarray
@@ -95,6 +98,7 @@ class StepLog:
     dcm_desired: np.ndarray
     zmp: np.ndarray
     zmp_desired: np.ndarray
+    head: np.ndarray
 
 
 class WalkingController:
@@ -104,12 +108,13 @@ class WalkingController:
     ``ground_z`` (the sole frames' height when standing); ``t`` (N,) the control instants (uniform,
     period ``dt``); ``com_height`` the LIP height; ``initial_com`` (3,) the measured CoM at the start;
     ``controlled`` the QP's joint indices, ``lower``/``upper`` the position limits; ``solver`` the QP
-    solver; ``hold_contacts`` see the module docstring. :meth:`step` maps the measured state at sample k to desired joint velocities.
+    solver; ``hold_contacts`` see the module docstring; ``height_offset`` (N,) [m] added to the CoM
+    height reference at each control instant (default none). :meth:`step` maps the measured state at sample k to desired joint velocities.
     """
 
     def __init__(self, kinematics, steps, t, dt, com_height, initial_com, controlled, lower, upper, *,
                  ground_z=0.0, gains: Gains = Gains(), qp_gains: QPGains = QPGains(), solver="daqp",
-                 hold_contacts=True):
+                 hold_contacts=True, height_offset=None):
         self.hold_contacts = bool(hold_contacts)
         self.kin, self.dt, self.t = kinematics, dt, np.asarray(t, float)
         self.ground_z = float(ground_z)
@@ -123,6 +128,11 @@ class WalkingController:
         self.omega = self.plan.omega
         self.com_z = initial_com[2]
         self._lowering = (gains.com_lowering, gains.lowering_time)
+        if height_offset is None:
+            self._offset_z = self._offset_z_dot = np.zeros(len(self.t))
+        else:
+            self._offset_z = as_array(height_offset, (len(self.t),), "height_offset")
+            self._offset_z_dot = np.gradient(self._offset_z, dt) if len(self.t) > 1 else np.zeros(1)
         self.dcm_controller = DCMController(self.omega, dt, kp=gains.dcm)
         self.zmp_com = ZMPCoMController(self.omega, dt, k_com=gains.com, k_zmp=gains.zmp)
         self.zmp_com.reset(initial_com[:2])
@@ -144,10 +154,12 @@ class WalkingController:
 
     def com_height(self, k: int) -> tuple[float, float]:
         """CoM height reference and its rate at sample k: the standing height lowered by
-        ``com_lowering`` along the smooth step 3u² − 2u³, u = t / ``lowering_time`` (module docstring)."""
+        ``com_lowering`` along the smooth step 3u² − 2u³, u = t / ``lowering_time`` (module docstring),
+        plus ``height_offset[k]`` (e.g. a crouch, :func:`~adherent_lite.walking.simulate.simulate_walking`)."""
         drop, duration = self._lowering
         u = min(max(self.t[k] - self.t[0], 0.0) / duration, 1.0)
-        return self.com_z - drop * u * u * (3.0 - 2.0 * u), -drop * 6.0 * u * (1.0 - u) / duration
+        return (self.com_z - drop * u * u * (3.0 - 2.0 * u) + self._offset_z[k],
+                -drop * 6.0 * u * (1.0 - u) / duration + self._offset_z_dot[k])
 
     def foot_targets(self, k: int) -> list[FootTarget]:
         """The swing-foot planner's sole poses and mixed velocities at sample k, left then right."""
@@ -160,10 +172,11 @@ class WalkingController:
             out.append(FootTarget(H, np.r_[tr.velocity[k], tr.angular_velocity[k]]))
         return out
 
-    def step(self, k: int, H_base, s, nu, zmp, s_ref, s_dot_ref) -> tuple[np.ndarray, StepLog]:
+    def step(self, k: int, H_base, s, nu, zmp, s_ref, s_dot_ref, crouch=False) -> tuple[np.ndarray, StepLog]:
         """Desired joint velocities (n,) at sample k from the measured state and ZMP (None: no contact).
 
-        ``s_ref``, ``s_dot_ref`` the postural reference (n,). Raises
+        ``s_ref``, ``s_dot_ref`` the postural reference (n,); ``crouch`` switches the torso roll/pitch
+        task off (thesis §6.3.2: it would hold the trunk upright against the crouched postural). Raises
         :class:`~adherent_lite.control.wholebody_qp.QPInfeasibleError` when the QP has no solution.
         """
         kin, ref = self.kin, self.ref
@@ -191,8 +204,10 @@ class WalkingController:
                 if self.feet[foot].in_contact[k]:
                     targets[i] = FootTarget(kin.frame_pose(SOLE_FRAMES[foot]))
         z, z_dot = self.com_height(k)
-        nu_star = self.qp.solve(targets, np.r_[com_cmd, z], np.r_[com_dot_cmd, z_dot], s_ref, s_dot_ref)
+        nu_star = self.qp.solve(targets, np.r_[com_cmd, z], np.r_[com_dot_cmd, z_dot], s_ref, s_dot_ref,
+                                torso=not crouch)
         o = self.offset
         log = StepLog(com=com - np.r_[o, 0.0], com_desired=np.r_[com_cmd - o, z], dcm=dcm - o,
-                      dcm_desired=ref.dcm[k] - o, zmp=raw - o, zmp_desired=zmp_des - o)
+                      dcm_desired=ref.dcm[k] - o, zmp=raw - o, zmp_desired=zmp_des - o,
+                      head=kin.frame_pose(HEAD_FRAME)[:3, 3] - np.r_[o, 0.0])
         return nu_star[6:], log

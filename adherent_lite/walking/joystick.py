@@ -2,9 +2,10 @@
 
 Taught in ``book/09_adherent_walking.ipynb``.
 
-A :class:`JoystickScript` is a list of ``(start time [s], motion direction, facing direction)``, both
-directions 2D in the robot's local frame (x forward, y left), held until the next entry; a zero
-motion direction means "stand". :meth:`JoystickScript.at` gives the input at any time.
+A :class:`JoystickScript` is a list of ``(start time [s], motion direction, facing direction[, crouch])``,
+both directions 2D in the robot's local frame (x forward, y left), held until the next entry; a zero
+motion direction means "stand"; the optional ``crouch`` is the crouch button of thesis §6.3.2
+(default False). :meth:`JoystickScript.at` and :meth:`JoystickScript.crouch_at` give the input at any time.
 
 Two sources turn a script into footsteps:
 
@@ -43,33 +44,47 @@ class JoystickScript:
     >>> JoystickScript([(0.0, (0, 0))])
     Traceback (most recent call last):
     ...
-    ValueError: entries[0] must be (start time, motion_direction (2,), facing_direction (2,)); got (0.0, (0, 0))
+    ValueError: entries[0] must be (start time, motion_direction (2,), facing_direction (2,)[, crouch bool]); got (0.0, (0, 0))
     """
 
     def __init__(self, entries):
         if isinstance(entries, (str, bytes)) or not hasattr(entries, "__len__") or len(entries) == 0:
-            raise ValueError(f"entries must be a non-empty list of (start time, motion, facing); got {entries!r}")
-        parsed = []
+            raise ValueError(f"entries must be a non-empty list of (start time, motion, facing[, crouch]); got {entries!r}")
+        parsed, crouch = [], []
         for i, e in enumerate(entries):
-            if not isinstance(e, (tuple, list)) or len(e) != 3:
-                raise ValueError(f"entries[{i}] must be (start time, motion_direction (2,), facing_direction (2,)); got {e!r}")
+            if not isinstance(e, (tuple, list)) or len(e) not in (3, 4):
+                raise ValueError(f"entries[{i}] must be (start time, motion_direction (2,), facing_direction (2,)"
+                                 f"[, crouch bool]); got {e!r}")
             start = as_positive(e[0], f"entries[{i}] start", allow_zero=True)
             motion = as_array(e[1], (2,), f"entries[{i}] motion_direction")
             facing = as_array(e[2], (2,), f"entries[{i}] facing_direction")
             if np.linalg.norm(motion) > 1 + 1e-9 or np.linalg.norm(facing) == 0:
                 raise ValueError(f"entries[{i}]: motion_direction must have norm <= 1 and facing_direction be non-zero")
+            if len(e) == 4 and not isinstance(e[3], (bool, np.bool_)):
+                raise ValueError(f"entries[{i}]: the 4th field, the crouch button, must be True or False; got {e[3]!r}")
             parsed.append((start, motion, facing / np.linalg.norm(facing)))
+            crouch.append(bool(e[3]) if len(e) == 4 else False)
         if parsed[0][0] != 0.0 or any(b[0] <= a[0] for a, b in zip(parsed, parsed[1:])):
             raise ValueError("entries must start at 0 s and have strictly increasing start times")
         self.entries = parsed
+        self.crouch = tuple(crouch)
+
+    def _entry(self, t: float) -> int:
+        return max(i for i, e in enumerate(self.entries) if e[0] <= t or i == 0)
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(motion direction, facing direction) in force at time ``t``."""
-        current = self.entries[0]
-        for e in self.entries:
-            if e[0] <= t:
-                current = e
+        current = self.entries[self._entry(t)]
         return current[1].copy(), current[2].copy()
+
+    def crouch_at(self, t: float) -> bool:
+        """The crouch button (the optional 4th field of an entry, default False) at time ``t``."""
+        return self.crouch[self._entry(t)]
+
+    @property
+    def crouches(self) -> bool:
+        """Whether the button is pressed anywhere in the script (it then needs the crouching MANN)."""
+        return any(self.crouch)
 
 
 def _step_size_and_duration(motion: np.ndarray) -> tuple[float, float]:
@@ -140,8 +155,9 @@ def nominal_footsteps(script: JoystickScript, duration, *, step_width=0.14, init
 
 def mann_trajectory(script: JoystickScript, duration, model=None, robot=None, time_scale=1.0):
     """The MANN-generated trajectory (60 Hz :class:`~adherent_lite.retarget.RetargetedTrajectory`)
-    for ``script`` over ``duration`` seconds; ``model`` default ``load_pretrained_mann()``;
-    ``time_scale`` as in :func:`nominal_footsteps`.
+    for ``script`` over ``duration`` seconds; ``model`` default ``load_pretrained_mann()``, or
+    ``load_pretrained_mann(crouching=True)`` when the script presses the crouch button (recorded in
+    the trajectory's ``metadata["crouch"]``); ``time_scale`` as in :func:`nominal_footsteps`.
 
     The network runs one sample a frame, on one torch thread (the caller's setting is restored
     after): measured on 2 busy cores, 9 s of forward walking took 5.6 s with torch's default 2
@@ -151,15 +167,19 @@ def mann_trajectory(script: JoystickScript, duration, model=None, robot=None, ti
 
     from adherent_lite.mann import TrajectoryGenerator, load_pretrained_mann
 
+    if not isinstance(script, JoystickScript):
+        raise TypeError(f"script must be a JoystickScript; got {type(script).__name__}")
     duration = as_positive(duration, "duration")
-    gen = TrajectoryGenerator(model if model is not None else load_pretrained_mann(), robot=robot)
+    gen = TrajectoryGenerator(model if model is not None else load_pretrained_mann(crouching=script.crouches),
+                              robot=robot)
     n = int(round(duration * 60))
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
         for i in range(n):
-            motion, facing = script.at(i / 60 / time_scale)
-            gen.step(motion_direction=motion, facing_direction=facing)
+            t = i / 60 / time_scale
+            motion, facing = script.at(t)
+            gen.step(motion_direction=motion, facing_direction=facing, crouch=script.crouch_at(t))
     finally:
         torch.set_num_threads(threads)
     return gen.trajectory()

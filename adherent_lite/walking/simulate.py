@@ -34,6 +34,9 @@ CONTROL_DT = 0.01
 PHYSICS_PER_CONTROL = 10
 SETTLE = 1.0
 MIN_HEIGHT_RATIO, MIN_COVERED = 0.6, 0.7
+CROUCH_SMOOTHING = 1.0
+"""Window [s] of the moving average of the source's CoM height change that a crouching source adds
+to the CoM height reference (:func:`simulate_walking`)."""
 
 __all__ = ["WalkingResult", "WalkingSource", "simulate_walking", "walking_source", "walking_success",
            "FOOTSTEP_SOURCES"]
@@ -50,7 +53,9 @@ class WalkingResult:
 
     ``base_positions`` (N, 3) and ``base_poses`` (N, 4, 4) are the measured world position and pose
     ᴵH_B of ``root_link``; ``footsteps`` the plan in the world frame.
-    :func:`~adherent_lite.walking.animation.walking_animation` replays a result in meshcat."""
+    :func:`~adherent_lite.walking.animation.walking_animation` replays a result in meshcat.
+    ``head_positions`` (N, 3) is the measured world position of the head frame, ``crouch`` (N,) the
+    source's crouch button at each instant (the torso task is off where it is True)."""
 
     fell: bool
     t: np.ndarray
@@ -71,6 +76,8 @@ class WalkingResult:
     standing_height: float
     failure: str = ""
     planned_com: np.ndarray = field(default=None, repr=False)
+    head_positions: np.ndarray = field(default=None, repr=False)
+    crouch: np.ndarray = field(default=None, repr=False)
 
     @property
     def n_steps(self) -> int:
@@ -119,12 +126,16 @@ are shipped (they are, in ``data/mann/``) and the nominal plan otherwise (``"aut
 class WalkingSource(NamedTuple):
     """The controller's inputs from one source: unscaled ``steps`` in the source's frame, that
     frame's mid-feet pose ``frame`` (4, 4) at the start, the ``postural`` extractor (None for the
-    nominal plan, which has no joints) and the source's ``name``."""
+    nominal plan, which has no joints), the source's ``name``; for a crouching MANN source also
+    ``crouch``, the button (M,), and ``height``, the 1 s moving average of the source's CoM height
+    change (M,) [m], both over the extractor's times (None otherwise)."""
 
     steps: list
     frame: np.ndarray
     postural: PosturalExtractor | None
     name: str
+    crouch: np.ndarray | None = None
+    height: np.ndarray | None = None
 
 
 def walking_source(script_or_trajectory, duration, robot, time_scale=1.0, footsteps="auto",
@@ -141,11 +152,14 @@ def walking_source(script_or_trajectory, duration, robot, time_scale=1.0, footst
     nominal = "nominal joystick plan"
     if isinstance(traj, JoystickScript):
         if footsteps == "nominal":
+            if traj.crouches:
+                raise ValueError("a script that presses the crouch button needs the MANN source (footsteps='mann' "
+                                 "or 'auto'): the nominal plan has no postural to crouch with")
             return WalkingSource(nominal_footsteps(traj, duration, time_scale=time_scale), np.eye(4), None, nominal)
         try:
             traj = mann_trajectory(traj, duration, robot=robot, time_scale=time_scale)
         except FileNotFoundError:
-            if footsteps == "mann":
+            if footsteps == "mann" or traj.crouches:
                 raise
             if warn_fixed:
                 warnings.warn("no trained MANN shipped in data/mann/: footsteps come from the nominal joystick "
@@ -161,15 +175,30 @@ def walking_source(script_or_trajectory, duration, robot, time_scale=1.0, footst
                         f"got {type(traj).__name__}")
     kin = Kinematics.from_robot(robot)
     soles = {f: [] for f in SOLE_FRAMES}
+    com_z = []
     for H, s in zip(traj.base_poses, traj.joint_positions):
         kin.update(H, s)
+        com_z.append(kin.com()[2])
         for f, frame in SOLE_FRAMES.items():
             soles[f].append(kin.frame_pose(frame))
     soles = {f: np.array(v) for f, v in soles.items()}
     steps = extract_footsteps(traj.t, traj.support_foot, soles)
     t_post = traj.t - traj.t[0] + 1.0  # extract_footsteps' initial double support
+    crouch = traj.metadata.get("crouch") if isinstance(traj.metadata, dict) else None
+    height = None
+    if crouch is not None and np.any(crouch):
+        crouch = np.asarray(crouch, bool)
+        height = _smoothed(np.asarray(com_z) - com_z[0], int(round(CROUCH_SMOOTHING / np.median(np.diff(traj.t)))))
+    else:
+        crouch = None
     return WalkingSource(steps, _mid_frame(soles["left"][0], soles["right"][0]),
-                         PosturalExtractor(t_post, traj.joint_positions), name)
+                         PosturalExtractor(t_post, traj.joint_positions), name, crouch, height)
+
+
+def _smoothed(x: np.ndarray, window: int) -> np.ndarray:
+    """Centred moving average over ``window`` samples (the window shrinks at the edges)."""
+    kernel = np.ones(max(window, 1))
+    return np.convolve(x, kernel, "same") / np.convolve(np.ones_like(x), kernel, "same")
 
 
 def simulate_walking(script_or_trajectory, duration=12.0, speed_scale=0.5, step_scale=0.6, postural="mann", seed=0, *,
@@ -178,7 +207,10 @@ def simulate_walking(script_or_trajectory, duration=12.0, speed_scale=0.5, step_
 
     The defaults are ADHERENT as the book runs it: a joystick script goes through the shipped MANN
     (chapter 8), whose support-foot changes give the footsteps and whose torso and arm joints give
-    the postural. ``speed_scale`` c_v and ``step_scale`` c_f in (0, 1] (§6.4.3); ``postural`` "mann" (the source's
+    the postural; a script that presses the crouch button (4th field) goes through the crouching
+    MANN (chapter 10): the torso task is off while it is pressed and the CoM height reference
+    follows the generated CoM height (the :data:`CROUCH_SMOOTHING` moving average of its change;
+    ours: with a constant CoM height the robot could only lean, not lower itself). ``speed_scale`` c_v and ``step_scale`` c_f in (0, 1] (§6.4.3); ``postural`` "mann" (the source's
     torso and arm joints, interpolated, blended in from the standing posture during the initial
     double support; the legs keep the standing posture: measured on a retargeted synthetic forward
     walk, the source's straighter human knees and hip rolls as leg postural tipped the robot over
@@ -199,8 +231,8 @@ def simulate_walking(script_or_trajectory, duration=12.0, speed_scale=0.5, step_
     as_rng(seed)
     sim = sim or ICubSim()
     robot = sim.robot
-    steps, H_src, extractor, name = walking_source(script_or_trajectory, duration * c_v, robot, c_v, footsteps,
-                                                   warn_fixed=postural == "mann")
+    steps, H_src, extractor, name, crouch, height = walking_source(script_or_trajectory, duration * c_v, robot, c_v,
+                                                                   footsteps, warn_fixed=postural == "mann")
     steps = scale_footsteps(steps, c_v, c_f)
     contact_schedule(steps)  # a clear error for an empty or broken plan
 
@@ -215,7 +247,8 @@ def simulate_walking(script_or_trajectory, duration=12.0, speed_scale=0.5, step_
     com0, ground = kin.com(), 0.5 * (Hl[2, 3] + Hr[2, 3])
     t = np.arange(0.0, duration, CONTROL_DT)
     ctrl = WalkingController(kin, steps, t, CONTROL_DT, com0[2] - ground, com0, robot.joint_indices("controlled"),
-                             robot.lower_limits, robot.upper_limits, ground_z=ground, gains=gains, solver=solver)
+                             robot.lower_limits, robot.upper_limits, ground_z=ground, gains=gains, solver=solver,
+                             height_offset=None if height is None else np.interp(t * c_v, extractor.t, height))
     use_source = postural == "mann" and extractor is not None
     upper = np.ones(robot.n_joints)
     upper[robot.joint_indices("legs")] = 0.0
@@ -231,8 +264,9 @@ def simulate_walking(script_or_trajectory, duration=12.0, speed_scale=0.5, step_
             s_dot_ref = blend * s_dot_ref * c_v
         else:
             s_ref, s_dot_ref = s0, np.zeros_like(s0)
+        crouching = crouch is not None and bool(crouch[max(np.searchsorted(extractor.t, tk * c_v, "right") - 1, 0)])
         try:
-            s_dot, entry = ctrl.step(k, H, s, nu, sim.zmp(), s_ref, s_dot_ref)
+            s_dot, entry = ctrl.step(k, H, s, nu, sim.zmp(), s_ref, s_dot_ref, crouch=crouching)
         except QPInfeasibleError as err:
             failure = f"QP infeasible at t = {tk:.2f} s: {err}"
             break
@@ -240,7 +274,7 @@ def simulate_walking(script_or_trajectory, duration=12.0, speed_scale=0.5, step_
         elapsed = time.perf_counter() - start
         sim.set_joint_references(s_des, s_dot)
         sim.step(PHYSICS_PER_CONTROL)
-        log.append((entry, H.copy(), s.copy(), s_ref, elapsed))
+        log.append((entry, H.copy(), s.copy(), s_ref, elapsed, crouching))
         if sim.links_touching_ground():
             failure = f"{sorted(sim.links_touching_ground())} touched the ground at t = {tk:.2f} s"
             break
@@ -260,7 +294,8 @@ def simulate_walking(script_or_trajectory, duration=12.0, speed_scale=0.5, step_
         zmp_desired=np.array([e[0].zmp_desired for e in log]), base_positions=base, base_poses=poses, footsteps=steps,
         joint_positions=np.array([e[2] for e in log]), postural=np.array([e[3] for e in log]),
         control_step_time=np.array([e[4] for e in log]), source=name, covered=covered, standing_height=standing,
-        failure=failure, planned_com=ctrl.ref.com[:n])
+        failure=failure, planned_com=ctrl.ref.com[:n], head_positions=np.array([e[0].head for e in log]).reshape(-1, 3),
+        crouch=np.array([e[5] for e in log], bool))
 
 
 def steps_midpoint(steps, t: float) -> np.ndarray:

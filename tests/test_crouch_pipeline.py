@@ -1,0 +1,206 @@
+"""Crouching end to end (thesis §6.3.2): the generator's head block and crouch button, the crouching
+MANN, the joystick's 4th field, the QP without the torso task, the controller's height offset."""
+
+import numpy as np
+import pytest
+import torch
+
+from adherent_lite.mann.crouch import HeadTargets, blend_head, desired_head_trajectory
+from adherent_lite.mann.features import CURRENT, HEAD_LAYOUT
+from adherent_lite.mann.generator import TrajectoryGenerator
+from adherent_lite.mann.head import head_features, head_positions
+from adherent_lite.mann.model import MANN
+
+SMALL = dict(hidden=(16, 16), gating_hidden=(4, 4))
+TARGETS = HeadTargets(upright=(-0.02, 0.86), crouched=(-0.14, 0.70))
+
+
+def head_model(seed=0):
+    """A small random crouching-size MANN (161 -> 113) whose outputs stay near a standing robot."""
+    from adherent_lite.retarget.wbgr import robot_reference_joints
+    from adherent_lite.robots import icub
+
+    torch.manual_seed(seed)
+    net = MANN(input_size=HEAD_LAYOUT.input_size, output_size=HEAD_LAYOUT.output_size, **SMALL)
+    y_mean = np.zeros(HEAD_LAYOUT.output_size)
+    y_mean[HEAD_LAYOUT.y["D"]] = HEAD_LAYOUT.flatten(np.tile([1.0, 0.0], (6, 1)))
+    y_mean[HEAD_LAYOUT.y["H"]] = HEAD_LAYOUT.flatten(np.tile(TARGETS.upright, (6, 1)))
+    y_mean[HEAD_LAYOUT.y["s"]] = robot_reference_joints(icub())
+    y_std = np.full(HEAD_LAYOUT.output_size, 0.01)
+    net.set_normalization(np.zeros(HEAD_LAYOUT.input_size), np.ones(HEAD_LAYOUT.input_size), y_mean, y_std)
+    return net.eval()
+
+
+def test_head_block_of_the_input_is_the_generated_past_and_the_blended_future():
+    gen = TrajectoryGenerator(head_model(), head_targets=TARGETS)
+    assert gen.crouching and gen.layout is HEAD_LAYOUT
+    buttons = [False, False, False, True, True, True]
+    inputs, states = [], []
+    for b in buttons:
+        states.append(gen.step((1.0, 0.0), (1.0, 0.0), crouch=b))
+        inputs.append(gen.last_input.copy())
+    traj = gen.trajectory()
+    # the recorded head positions equal forward kinematics of the generated frames (the oracle)
+    assert np.allclose(traj.metadata["head_positions"], head_positions(traj), atol=1e-9)
+    assert traj.metadata["crouch"].tolist() == [False] + buttons
+    assert [s.crouch for s in states] == buttons
+    h = head_features(traj)
+    Y = gen.model.predict(np.array(inputs))
+    for k in range(1, len(buttons)):
+        H = HEAD_LAYOUT.points(inputs[k][HEAD_LAYOUT.x["H"]])
+        # past and current points: h of the generated frames -50, -40, ..., 0 (the initial one before the start)
+        assert np.allclose(H[:CURRENT + 1], h[np.clip(np.arange(-50, 1, 10) + k, 0, None)], atol=1e-9)
+        # future: the previous prediction blended with the button (Eq. 5.4.3, tau_H 1.5)
+        predicted = HEAD_LAYOUT.points(Y[k - 1][HEAD_LAYOUT.y["H"]])
+        desired = desired_head_trajectory(buttons[k], TARGETS)
+        assert np.allclose(H[CURRENT + 1:], blend_head(predicted, desired), atol=1e-5)
+        assert np.allclose(H[-1], TARGETS.crouched if buttons[k] else TARGETS.upright, atol=1e-6)
+
+
+def test_targets_default_to_the_model_metadata_then_the_thesis():
+    from adherent_lite.mann.crouch import THESIS_HEAD_TARGETS
+
+    model = head_model()
+    assert TrajectoryGenerator(model).head_targets == THESIS_HEAD_TARGETS
+    model.metadata = {"head_targets": TARGETS.to_dict()}
+    assert TrajectoryGenerator(model).head_targets == TARGETS
+
+
+def test_crouch_button_errors():
+    upright = MANN(**SMALL)
+    with pytest.raises(ValueError, match="crouch=True needs a MANN trained with the head features"):
+        TrajectoryGenerator(upright).step((1.0, 0.0), (1.0, 0.0), crouch=True)
+    TrajectoryGenerator(upright).step((1.0, 0.0), (1.0, 0.0), crouch=False)  # the upright model ignores False
+    with pytest.raises(TypeError, match="crouch must be True or False"):
+        TrajectoryGenerator(head_model()).step((1.0, 0.0), (1.0, 0.0), crouch="yes")
+    with pytest.raises(TypeError, match="head_targets must be a HeadTargets"):
+        TrajectoryGenerator(head_model(), head_targets=(0.0, 0.8))
+    with pytest.raises(ValueError, match="161 to 113"):
+        TrajectoryGenerator(MANN(input_size=150, output_size=101, **SMALL))
+
+
+def test_pretrained_crouching_mann():
+    from adherent_lite.mann import load_pretrained_mann
+
+    model = load_pretrained_mann(crouching=True)
+    assert (model.input_size, model.output_size) == (161, 113)
+    targets = HeadTargets(**model.metadata["head_targets"])
+    dz = targets.difference[1]
+    assert -0.25 < dz < -0.08  # the crouched head is lower, by about Table 6.4's 15 cm
+    with pytest.raises(TypeError, match="crouching must be True or False"):
+        load_pretrained_mann(crouching="yes")
+
+
+def test_joystick_script_crouch_field():
+    from adherent_lite.walking import JoystickScript
+
+    js = JoystickScript([(0.0, (0, 0), (1, 0), False), (1.0, (1, 0), (1, 0)), (6.0, (1, 0), (1, 0), True)])
+    assert [js.crouch_at(t) for t in (0.0, 3.0, 6.0, 9.0)] == [False, False, True, True] and js.crouches
+    assert not JoystickScript([(0.0, (1, 0), (1, 0))]).crouches
+    with pytest.raises(ValueError, match="4th field, the crouch button, must be True or False"):
+        JoystickScript([(0.0, (0, 0), (1, 0), "crouch")])
+    with pytest.raises(ValueError, match=r"\[, crouch bool\]"):
+        JoystickScript([(0.0, (0, 0), (1, 0), True, 1)])
+
+
+def test_qp_without_the_torso_task_equals_zero_torso_weight():
+    from dataclasses import replace
+
+    from adherent_lite.control.wholebody_qp import FootTarget, QPGains, WholeBodyQP
+    from adherent_lite.kinematics import Kinematics
+    from adherent_lite.robots import icub
+    from adherent_lite.sim.posture import postural_configuration
+    from adherent_lite.walking.controller import CHEST_UP
+
+    robot = icub()
+    kin = Kinematics.from_robot(robot)
+    s0 = postural_configuration(robot)
+    H = np.eye(4)
+    H[:3, :3] = np.diag([-1.0, -1.0, 1.0])
+    H[2, 3] = 0.6
+    kin.update(H, s0)
+    args = ([FootTarget(kin.frame_pose(f)) for f in ("l_sole", "r_sole")], kin.com(), np.zeros(3), s0, np.zeros(32))
+
+    def qp(gains=QPGains()):
+        return WholeBodyQP(kin, robot.joint_indices("controlled"), 0.01, robot.lower_limits, robot.upper_limits,
+                           torso_up=CHEST_UP, gains=gains)
+
+    off = qp().build(*args, torso=False)
+    oracle = qp(replace(QPGains(), torso_weight=0.0)).build(*args)
+    on = qp().build(*args)
+    for a, b in zip(off, oracle):
+        assert np.allclose(a, b)
+    assert not np.allclose(off[0], on[0])
+    with pytest.raises(TypeError, match="torso must be True or False"):
+        qp().build(*args, torso=1)
+
+
+def test_controller_height_offset_and_lowering():
+    from adherent_lite.control import straight_walk
+    from adherent_lite.kinematics import Kinematics
+    from adherent_lite.robots import icub
+    from adherent_lite.walking.controller import Gains, WalkingController
+
+    robot = icub()
+    kin = Kinematics.from_robot(robot)
+    t = np.arange(0.0, 3.0, 0.01)
+    steps = straight_walk(2, step_length=0.05, step_width=0.14)
+    offset = -0.05 * np.clip(t - 1.5, 0.0, 1.0)
+    ctrl = WalkingController(kin, steps, t, 0.01, 0.5, np.array([0.0, 0.0, 0.55]), robot.joint_indices("controlled"),
+                             robot.lower_limits, robot.upper_limits, height_offset=offset)
+    z = np.array([ctrl.com_height(k) for k in range(len(t))])
+    assert np.isclose(z[0, 0], 0.55) and np.isclose(z[0, 1], 0.0)
+    k1 = int(round(Gains().lowering_time / 0.01))
+    assert np.isclose(z[k1, 0], 0.55 - Gains().com_lowering) and abs(z[k1, 1]) < 1e-9
+    assert np.allclose(z[t >= 2.6, 0], 0.55 - 0.03 - 0.05)
+    assert np.allclose(np.gradient(z[:, 0], 0.01)[5:-5], z[5:-5, 1], atol=2e-3)  # the rate is the derivative
+    with pytest.raises(ValueError, match="height_offset"):
+        WalkingController(kin, steps, t, 0.01, 0.5, np.array([0.0, 0.0, 0.55]), robot.joint_indices("controlled"),
+                          robot.lower_limits, robot.upper_limits, height_offset=offset[:-1])
+    with pytest.raises(ValueError, match="com_lowering"):
+        WalkingController(kin, steps, t, 0.01, 0.5, np.array([0.0, 0.0, 0.55]), robot.joint_indices("controlled"),
+                          robot.lower_limits, robot.upper_limits, gains=Gains(com_lowering=0.6))
+
+
+def test_a_crouching_script_needs_the_mann_source():
+    from adherent_lite.walking import JoystickScript, simulate_walking
+
+    script = JoystickScript([(0.0, (0, 0), (1, 0), False), (1.0, (1, 0), (1, 0), True)])
+    with pytest.raises(ValueError, match="crouch button needs the MANN source"):
+        simulate_walking(script, duration=2.0, footsteps="nominal")
+
+
+def test_settled_and_walking_frames():
+    from adherent_lite.walking.crouching import settled, walking_frames
+
+    flags = np.array([False] * 5 + [True] * 5)
+    assert settled(flags, 0.5, 1.0).tolist() == [False, False, True, True, True, False, False, True, True, True]
+    t = np.arange(0.0, 4.0, 0.01)
+    x = np.where(t < 2.0, 0.0, 0.2 * (t - 2.0))  # stands 2 s, then walks at 0.2 m/s
+    walking = walking_frames(np.c_[x, np.zeros_like(x)], 0.01)
+    assert not walking[t < 1.7].any() and walking[(t > 2.3) & (t < 3.7)].all()
+    with pytest.raises(ValueError, match="boolean"):
+        settled(np.zeros(3), 0.1)
+    with pytest.raises(ValueError, match="positions must be"):
+        walking_frames(np.zeros((5, 4)), 0.1)
+
+
+def test_generated_head_means_match_compare_head_on_the_selected_frames():
+    from adherent_lite.mann.evaluation import generate
+    from adherent_lite.mann.head import compare_head, head_features_of
+    from adherent_lite.walking.crouching import generated_head, settled, walking_frames
+
+    gen = generate(head_model(), [(0.0, (1, 0), (1, 0)), (2.0, (1, 0), (1, 0), True)], 4.0, head_targets=TARGETS)
+    traj = gen.trajectory()
+    crouch = traj.metadata["crouch"]
+    keep = settled(crouch, 1 / 60, 0.5) & walking_frames(traj.base_poses[:, :3, 3], 1 / 60, 0.0)
+    h = head_features_of(traj.base_poses, traj.metadata["head_positions"])
+    expected = {"crouched": h[keep & crouch].mean(0), "upright": h[keep & ~crouch].mean(0)}
+    got = generated_head(traj, settle=0.5, min_speed=0.0)
+    assert np.allclose(got["crouched"], expected["crouched"]) and np.allclose(got["upright"], expected["upright"])
+    assert got == compare_head(h, crouch, keep)
+    upright = generate(MANN(**SMALL), [(0.0, (1, 0), (1, 0))], 0.5).trajectory()
+    with pytest.raises(ValueError, match="no crouched walking frames"):  # never crouched: nothing to compare
+        generated_head(upright)
+    with pytest.raises(TypeError, match="RetargetedTrajectory"):
+        generated_head(gen)
