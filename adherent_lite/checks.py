@@ -100,19 +100,23 @@ def as_array(x, shape, name: str, what: str | None = None) -> np.ndarray:
     ValueError: points must have shape (3,) or (N, 3); got (4,)
     """
     specs = shape if isinstance(shape, list) else [shape]
-    expected = " or ".join(_shape_text(spec) for spec in specs)
     try:
         arr = np.asarray(x, dtype=float)
     except (TypeError, ValueError) as err:
-        kind = what or f"a numeric array of shape {expected}"
+        kind = what or f"a numeric array of shape {_shapes_text(specs)}"
         raise TypeError(f"{name} must be {kind}; got {type(x).__name__}") from err
     if not any(_shape_matches(spec, arr.shape) for spec in specs):
         if what:
             raise ValueError(f"{name} must be {what}; got shape {arr.shape}")
-        raise ValueError(f"{name} must have shape {expected}; got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must have shape {_shapes_text(specs)}; got {arr.shape}")
+    if not np.isfinite(arr).all():
         raise ValueError(f"{name} must be finite; got NaN or inf")
     return arr
+
+
+def _shapes_text(specs) -> str:
+    """The accepted shapes of :func:`as_array` for its error messages (only built on an error)."""
+    return " or ".join(_shape_text(spec) for spec in specs)
 
 
 def as_planar(x, name: str) -> np.ndarray:

@@ -2,16 +2,21 @@
 
 * **Generator step**: one ``TrajectoryGenerator.step`` — joystick processing and blending (Eq. 5.4.3),
   the input features, the network (gating + blended experts) and the feasible-base update with its
-  forward kinematics. Goal ≤ 0.5 ms.
+  forward kinematics. Goal ≤ 0.5 ms. Timed for the upright model (137 → 101) and the crouching one
+  (161 → 113, head block), with the stick moving at every frame and held, three ways in the same run,
+  the generators stepping in turn (so that a change of machine load hits all of them alike):
+  (a) ours: the network through :class:`~adherent_lite.mann.model.SamplePredictor`;
+  (b) peer: the network through the model's modules (``model.gate``, ``model.motion`` under
+      ``torch.inference_mode``), as the step ran it before — the same numbers, bit for bit;
+  (c) peer: (b) with the naive expert blend below.
 * **Network alone**, for one sample, three ways in the same run:
   (a) ours: every expert's layer output from one matrix product, blended with θ (``BlendedLinear``);
   (b) peer: the direct reading of Eq. (5.1.7), W = Σₖ θₖ Wₖ and b = Σₖ θₖ bₖ formed for the sample,
       then y = W h + b (what a per-expert loop does);
   (c) peer: ``torch.jit.trace`` of (a).
-  Each includes the gating network.
-  The generator step is also timed with (b) in place of (a).
+  Each includes the gating network; also (a) through ``SamplePredictor`` (with the z-scoring).
 
-Run: ``python benchmarks/bench_mann.py [--steps 300]`` (uses the shipped weights when present,
+Run: ``python benchmarks/bench_mann.py [--steps 400]`` (uses the shipped weights when present,
 else a freshly initialized MANN of the same size: the timing does not depend on the weights).
 """
 
@@ -25,7 +30,7 @@ import torch
 from torch.nn import functional as F
 
 from adherent_lite.mann.generator import TrajectoryGenerator
-from adherent_lite.mann.model import MANN, load_pretrained_mann
+from adherent_lite.mann.model import MANN, SamplePredictor, load_pretrained_mann
 
 
 def naive_motion(model: MANN):
@@ -42,6 +47,20 @@ def naive_motion(model: MANN):
     return motion
 
 
+def module_predictor(model: MANN, motion=None):
+    """The network as the generator step called it before ``SamplePredictor``: through the modules."""
+    motion = motion or model.motion
+
+    def predict(x):
+        with torch.inference_mode():
+            xn = (torch.from_numpy(x.astype(np.float32)).unsqueeze(0) - model.x_mean) / model.x_std
+            theta = model.gate(xn)
+            y_z = motion(xn, theta)[0]
+            y = (y_z * model.y_std + model.y_mean).numpy().astype(np.float64)
+        return y, theta[0].numpy().astype(np.float64), y_z.numpy()
+    return predict
+
+
 def median_ms(fn, n: int) -> float:
     times = []
     for _ in range(n):
@@ -51,48 +70,71 @@ def median_ms(fn, n: int) -> float:
     return 1e3 * float(np.median(times))
 
 
-def step_ms(model: MANN, steps: int, motion=None) -> float:
-    gen = TrajectoryGenerator(model)
-    if motion is not None:
-        model.motion = motion
-    try:
+def step_ms(model: MANN, steps: int, held: bool) -> dict[str, float]:
+    """Median step time [ms] of the generator with each network path, stepping in turn."""
+    gens = {"ours": TrajectoryGenerator(model), "modules": TrajectoryGenerator(model),
+            "naive": TrajectoryGenerator(model)}
+    gens["modules"]._predict = module_predictor(model)
+    gens["naive"]._predict = module_predictor(model, naive_motion(model))
+    for gen in gens.values():
         for _ in range(20):
             gen.step((1.0, 0.0), (1.0, 0.0))
-        script = [((np.cos(k / 50), np.sin(k / 50)), (1.0, 0.0)) for k in range(steps)]
-        it = iter(script)
-        return median_ms(lambda: gen.step(*next(it)), steps)
-    finally:
-        if motion is not None:
-            del model.motion
+    times = {name: [] for name in gens}
+    names = list(gens)
+    for k in range(steps):
+        motion = (1.0, 0.0) if held else (float(np.cos(k / 50)), float(np.sin(k / 50)))
+        for name in names[k % 3:] + names[:k % 3]:  # rotate who goes first
+            t0 = time.perf_counter()
+            gens[name].step(motion, (1.0, 0.0))
+            times[name].append(time.perf_counter() - t0)
+    same = np.array_equal(gens["ours"].trajectory().base_poses, gens["modules"].trajectory().base_poses)
+    assert same, "SamplePredictor and the modules must generate the same trajectory"
+    return {name: 1e3 * float(np.median(t)) for name, t in times.items()}
+
+
+def load(crouching: bool) -> tuple[MANN, str]:
+    try:
+        return load_pretrained_mann(crouching=crouching), "shipped weights"
+    except FileNotFoundError:
+        torch.manual_seed(0)
+        sizes = dict(input_size=161, output_size=113) if crouching else {}
+        return MANN(**sizes).eval(), "random weights"
 
 
 def main(argv=None) -> dict[str, float]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--steps", type=int, default=400)
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    try:
-        model, source = load_pretrained_mann(), "shipped weights"
-    except FileNotFoundError:
-        torch.manual_seed(0)
-        model, source = MANN().eval(), "random weights"
+    model, source = load(crouching=False)
     print(f"MANN K={model.n_experts}, {sum(p.numel() for p in model.parameters()):,} parameters ({source}), 1 thread")
     x = torch.randn(1, model.input_size)
+    x_phys = model.x_mean.numpy().astype(float) + np.random.default_rng(0).normal(size=model.input_size)
     with torch.inference_mode():
         naive = naive_motion(model)
         assert torch.allclose(model(x), naive(x, model.gate(x)), atol=1e-5)
-        traced = torch.jit.trace(model, x)
+        traced = torch.jit.trace(model, x, check_trace=False)
+        predictor = SamplePredictor(model)
         res = {"net_ours": median_ms(lambda: model(x), 2000),
                "net_naive": median_ms(lambda: naive(x, model.gate(x)), 2000),
-               "net_jit": median_ms(lambda: traced(x), 2000)}
-    res["step_ours"] = step_ms(model, args.steps)
-    res["step_naive"] = step_ms(model, args.steps, naive)
+               "net_jit": median_ms(lambda: traced(x), 2000),
+               "net_predictor": median_ms(lambda: predictor(x_phys), 2000)}
     print(f"network, one sample: ours {res['net_ours']:.3f} ms | naive blend-weights {res['net_naive']:.3f} ms "
           f"(x{res['net_naive'] / res['net_ours']:.2f}) | torch.jit {res['net_jit']:.3f} ms "
-          f"(x{res['net_jit'] / res['net_ours']:.2f})")
-    print(f"generator step (joystick + features + network + feasible base): ours {res['step_ours']:.3f} ms | "
-          f"with the naive network {res['step_naive']:.3f} ms (x{res['step_naive'] / res['step_ours']:.2f}); "
-          f"goal 0.5 ms, thesis ~3 ms per prediction")
+          f"(x{res['net_jit'] / res['net_ours']:.2f}) | SamplePredictor (z-scoring included) "
+          f"{res['net_predictor']:.3f} ms")
+    for crouching in (False, True):
+        if crouching:
+            model, source = load(crouching=True)
+        label = f"{model.input_size}->{model.output_size}"
+        for held in (False, True):
+            t = step_ms(model, args.steps, held)
+            key = f"step_{'crouching' if crouching else 'upright'}_{'held' if held else 'moving'}"
+            res.update({f"{key}_{name}": v for name, v in t.items()})
+            print(f"generator step, {label} ({source}), stick {'held' if held else 'moving'}: ours {t['ours']:.3f} ms | "
+                  f"network through its modules {t['modules']:.3f} ms (x{t['modules'] / t['ours']:.2f}) | "
+                  f"naive network {t['naive']:.3f} ms (x{t['naive'] / t['ours']:.2f})")
+    print("goal 0.5 ms per step; thesis ~3 ms per prediction")
     return res
 
 

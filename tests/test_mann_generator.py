@@ -136,3 +136,177 @@ def test_joystick_axes_default_to_the_models_own():
     gen = TrajectoryGenerator(net)
     gen.step((0.0, 1.0), (1.0, 0.0))
     assert np.allclose(LAYOUT.points(gen.last_input[LAYOUT.x["P"]])[-1], [0.0, 0.2])  # the blend's last point is u's
+
+
+# -- the optimized loop against a plain one -------------------------------------------------------------------
+
+
+class ReferenceGenerator:
+    """The generator loop written plainly, as it was before the speed work (no reuse of arrays, every
+    frame lookup separate, the network through its modules): the oracle of the optimized
+    :class:`TrajectoryGenerator`, which must give the same numbers."""
+
+    def __init__(self, model, stop_threshold=0.05):
+        from adherent_lite.mann.crouch import THESIS_HEAD_TARGETS, HeadTargets
+        from adherent_lite.mann.features import HEAD_LAYOUT, WINDOW_OFFSETS, facing_directions
+        from adherent_lite.retarget.base import FeasibleBase
+        from adherent_lite.robots import icub
+
+        self.model, self.robot, self.tau = model.eval(), icub(), stop_threshold
+        self.layout = HEAD_LAYOUT if model.input_size == HEAD_LAYOUT.input_size else LAYOUT
+        md = getattr(model, "metadata", {})
+        self.axes = tuple(md.get("joystick_axes", joystick.AXES))
+        self.targets = HeadTargets(**md["head_targets"]) if md.get("head_targets") else THESIS_HEAD_TARGETS
+        s0 = np.asarray(md["initial_joints"]) if md.get("initial_joints") is not None \
+            else model.y_mean[self.layout.y["s"]].numpy().astype(float)
+        self.base = FeasibleBase(self.robot)
+        self.kin = self.base.kinematics.kinematics
+        self.facing_directions = facing_directions
+        upright = np.diag([-1.0, -1.0, 1.0])
+        self.base.kinematics.relative_vertices(upright, s0)
+        self.yaw = -float(np.arctan2(*self.facing(upright)[::-1]))
+        R = self.rz(self.yaw) @ upright
+        position = self.base.start(R, s0, (0.0, 0.0))
+        self.facing_now = self.facing(R)
+        n = -WINDOW_OFFSETS[0] + 2
+        self.past = np.arange(0, 51, 10) + 1
+        self.xy = np.zeros((n, 2))
+        self.dirs = np.tile(self.facing_now, (n, 1))
+        self.heads = np.tile(self.head_feature(R, position), (n, 1))
+        self.future = [np.zeros((6, 2)), np.tile([1.0, 0.0], (6, 1)), np.zeros((6, 2)), self.heads[-6:].copy()]
+        self.joints = (s0, np.zeros_like(s0))
+        self.y_prev = None
+        self.poses, self.stops = [self.pose(R, position)], [False]
+
+    @staticmethod
+    def rz(yaw):
+        c, s = np.cos(yaw), np.sin(yaw)
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    @staticmethod
+    def pose(R, p):
+        H = np.eye(4)
+        H[:3, :3], H[:3, 3] = R, p
+        return H
+
+    def facing(self, R):
+        return self.facing_directions(R, R @ self.kin.frame_pose("chest")[:3, :3])
+
+    def head_feature(self, R, position):
+        head = position + R @ self.kin.frame_pose("head")[:3, 3]
+        return np.array([R[:, 0] @ (head - position), head[2]])
+
+    def step(self, motion, facing, crouch=False, desired=None):
+        from adherent_lite.mann.crouch import head_window
+
+        L, dt = self.layout, 1 / 60
+        u = desired or joystick.desired_trajectory(motion, facing, axes=self.axes)
+        c, s = self.facing_now
+        R2 = np.array([[c, -s], [s, c]])
+        P, D, V = np.empty((12, 2)), np.empty((12, 2)), np.empty((12, 2))
+        P[:6] = (self.xy[self.past] - self.xy[-1]) @ R2
+        D[:6] = self.dirs[self.past] @ R2
+        k = self.past[:-1]
+        V[:5] = (self.xy[k + 1] - self.xy[k - 1]) @ R2 / (2 * dt)
+        V[5] = (self.xy[-1] - self.xy[-2]) @ R2 / dt
+        P[6:] = joystick.blend(self.future[0], u.positions, joystick.TAU_P)
+        d = joystick.blend(self.future[1], u.directions, joystick.TAU_D)
+        D[6:] = d / np.linalg.norm(d, axis=1, keepdims=True)
+        V[6:] = joystick.blend(self.future[2], u.velocities, joystick.TAU_V)
+        x = np.zeros(L.input_size)
+        x[L.x["P"]], x[L.x["D"]], x[L.x["V"]] = L.flatten(P), L.flatten(D), L.flatten(V)
+        x[L.x["l"]] = np.linalg.norm(np.diff(P[5:], axis=0), axis=1).sum()
+        x[L.x["s_prev"]], x[L.x["s_dot_prev"]] = self.joints
+        if L.head:
+            x[L.x["H"]] = L.flatten(head_window(self.heads[self.past], self.future[3], crouch, self.targets))
+        m = self.model
+        with torch.inference_mode():
+            xn = (torch.from_numpy(x.astype(np.float32)).unsqueeze(0) - m.x_mean) / m.x_std
+            yn = m.motion(xn, m.gate(xn))[0]
+            y = (yn * m.y_std + m.y_mean).numpy().astype(np.float64)
+        stopped = self.y_prev is not None and float(torch.linalg.vector_norm(yn - self.y_prev)) < self.tau
+        self.y_prev = yn
+        s_new = np.clip(y[L.y["s"]], self.robot.lower_limits, self.robot.upper_limits)
+        if not stopped:
+            self.yaw += float(y[L.y["yaw_rate"]][0]) * dt
+        R = self.rz(self.yaw) @ np.diag([-1.0, -1.0, 1.0])
+        position = self.base.step(R, s_new)
+        self.facing_now = self.facing(R)
+        self.xy = np.vstack([self.xy[1:], position[:2]])
+        self.dirs = np.vstack([self.dirs[1:], self.facing_now])
+        self.heads = np.vstack([self.heads[1:], self.head_feature(R, position)])
+        self.future = [L.points(y[L.y[b]]) for b in ("P", "D", "V")] + [L.points(y[L.y["H"]]) if L.head else None]
+        self.joints = (s_new, y[L.y["s_dot"]])
+        self.poses.append(self.pose(R, position))
+        self.stops.append(stopped)
+        return x, y
+
+
+def _joystick_script(n):
+    """Moving sticks (tuples and arrays), held ones, stops, a recorded-path step, the crouch button."""
+    out = []
+    for k in range(n):
+        if k < 100:
+            m, f = (np.cos(k / 20), np.sin(k / 20)), (1.0, 0.4 * np.sin(k / 15))
+            if k % 3 == 0:
+                m, f = np.array(m), np.array(f)
+        else:
+            m, f = [((0.0, 0.0), (1.0, 0.0)), ((1.0, 0.0), (1.0, 0.0)), ((0.0, -1.0), (1.0, 0.0))][(k // 30) % 3]
+        out.append((m, f, (k // 40) % 2 == 1, joystick.desired_trajectory((0.5, 0.2), (1, 0.1)) if k % 37 == 5 else None))
+    return out
+
+
+def _head_model(seed=0):
+    """A full-size crouching MANN (161 -> 113), random weights of a fixed seed, outputs near standing."""
+    from adherent_lite.mann.features import HEAD_LAYOUT
+    from adherent_lite.retarget.wbgr import robot_reference_joints
+    from adherent_lite.robots import icub
+
+    torch.manual_seed(seed)
+    net = MANN(input_size=HEAD_LAYOUT.input_size, output_size=HEAD_LAYOUT.output_size)
+    y = np.zeros(HEAD_LAYOUT.output_size)
+    y[HEAD_LAYOUT.y["D"]] = HEAD_LAYOUT.flatten(np.tile([1.0, 0.0], (6, 1)))
+    y[HEAD_LAYOUT.y["H"]] = HEAD_LAYOUT.flatten(np.tile((-0.06, 0.86), (6, 1)))
+    y[HEAD_LAYOUT.y["s"]] = robot_reference_joints(icub())
+    std = np.full(HEAD_LAYOUT.output_size, 0.02)
+    std[HEAD_LAYOUT.y["yaw_rate"]] = 0.5
+    net.set_normalization(np.zeros(HEAD_LAYOUT.input_size), np.ones(HEAD_LAYOUT.input_size), y, std)
+    return net.eval()
+
+
+@pytest.mark.parametrize("which", ["shipped upright", "crouching, seed 0"])
+def test_200_steps_equal_the_plain_reference_loop(which):
+    from adherent_lite.mann.model import load_pretrained_mann
+
+    model = load_pretrained_mann() if which == "shipped upright" else _head_model()
+    gen, ref = TrajectoryGenerator(model, stop_threshold=0.3), ReferenceGenerator(model, stop_threshold=0.3)
+    for m, f, crouch, desired in _joystick_script(200):
+        crouch = crouch and gen.crouching
+        gen.step(m, f, desired=desired, crouch=crouch)
+        x, y = ref.step(m, f, crouch=crouch, desired=desired)
+        assert np.allclose(gen.last_input, x, rtol=0, atol=1e-9)
+    traj = gen.trajectory()
+    assert np.allclose(traj.base_poses, np.array(ref.poses), rtol=0, atol=1e-9)
+    assert np.allclose(traj.joint_positions[-1], ref.joints[0], rtol=0, atol=1e-9)
+    assert np.allclose(traj.joint_velocities[-1], ref.joints[1], rtol=0, atol=1e-9)
+    assert traj.metadata["stopped"].tolist() == ref.stops
+    assert 0 < sum(ref.stops) < 200  # the threshold makes the detection matter, not always or never
+
+
+def test_sample_predictor_is_predict_bit_for_bit():
+    from adherent_lite.mann.model import SamplePredictor, load_pretrained_mann
+
+    torch.manual_seed(1)
+    models = [load_pretrained_mann(), _head_model(), MANN(**SMALL),
+              MANN(input_size=20, output_size=7, n_experts=3, hidden=(24, 8, 16), gating_hidden=(5,), gating_indices=(0, 3, 5))]
+    rng = np.random.default_rng(0)
+    for model in models:
+        model.eval()
+        predict = SamplePredictor(model)
+        for x in rng.normal(size=(40, model.input_size)) * 2 + model.x_mean.numpy():
+            y, theta, y_z = predict(x)
+            y_ref, theta_ref = model.predict(x, return_blending=True)
+            assert y.dtype == theta.dtype == np.float64 and y_z.dtype == np.float32
+            assert np.array_equal(y, y_ref) and np.array_equal(theta, theta_ref)
+    with pytest.raises(TypeError, match="model must be a MANN"):
+        SamplePredictor(torch.nn.Linear(3, 3))

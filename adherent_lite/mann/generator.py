@@ -29,12 +29,27 @@ Each :meth:`TrajectoryGenerator.step` (one 60 Hz frame) does:
 
 **Crouching** (thesis §6.3.2). A model with the head block (161 inputs, 113 outputs,
 :data:`~adherent_lite.mann.features.HEAD_LAYOUT`) takes a third user input, the crouch button
-(``step(..., crouch=True)``). The input's head block H_i is
+(``step(..., crouch=True)``). The input's head block H_i is that of
 :func:`~adherent_lite.mann.crouch.head_window`: the past and current h = [ᴮx_hˣ, ᴵx_hᶻ] of the
 generated frames (forward kinematics of each new frame, :mod:`adherent_lite.mann.head`), then the
 network's previous head prediction blended (τ_H 1.5) with the button's constant target,
 :class:`~adherent_lite.mann.crouch.HeadTargets` (default: ``model.metadata["head_targets"]``, the
 averages of the training data, else the thesis' Table 6.4 values).
+
+**Cost of a step** (thesis §5.5.1: ~3 ms per prediction on a 9th-gen i7; goal here ≤ 0.5 ms on one
+core; ``benchmarks/bench_mann.py``). The step gives the same numbers, bit for bit, as the loop
+written plainly (kept in ``tests/test_mann_generator.py``), with less work around the network:
+the joystick is processed only when its reading changes (a held stick costs a tuple comparison);
+the generated past lives in one (52, 6) array whose rows move up in place, and its P, D, V blocks
+are rotated into L with one product; Ψ blends all blocks at once; one forward-kinematics pass per
+frame gives the sole vertices, the chest (facing direction) and the head; the network runs through
+:class:`~adherent_lite.mann.model.SamplePredictor`. Measured in one run, the old and the new step
+taking turns on a 2-core machine shared with two or three other jobs: upright model, stick moving
+at every frame 1.18 → 0.86 ms, held 0.87 → 0.64 ms; crouching model 1.26 → 0.85 ms and
+0.96 → 0.62 ms. The network is 0.3–0.4 ms of it, of which ~0.25 ms are its three expert matrix
+products alone (6 MB of float32 weights read per step: memory-bound); without the network a step
+costs ~0.1 ms with the stick held and ~0.2 ms with it moving (the desired path's 513-point arc
+length).
 
 The robot starts standing at the origin facing +x (the base yaw is chosen so that the facing
 direction, which the torso posture also affects, is exactly +x), with the past window at rest and
@@ -51,23 +66,28 @@ stored one, else the mean joint posture of the training outputs).
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
 from adherent_lite.checks import as_array
 from adherent_lite.mann import crouch as crouch_button
 from adherent_lite.mann import joystick
-from adherent_lite.mann.features import CURRENT, FPS, HEAD_LAYOUT, LAYOUT, WINDOW_OFFSETS, facing_directions
+from adherent_lite.mann.features import CURRENT, FPS, HEAD_LAYOUT, LAYOUT, N_POINTS, WINDOW_OFFSETS
 from adherent_lite.mann.head import HEAD_FRAME
-from adherent_lite.mann.model import MANN
+from adherent_lite.mann.model import MANN, SamplePredictor
 from adherent_lite.retarget.base import FeasibleBase
 from adherent_lite.retarget.trajectory import RetargetedTrajectory
 
 STOP_THRESHOLD = 0.05
 BASE_UPRIGHT = np.diag([-1.0, -1.0, 1.0])  # root_link's frontal −x along world +x, z up
 PAST = WINDOW_OFFSETS[:CURRENT + 1]          # frame offsets −50 … 0
+_LAST_ROW = np.zeros((4, 4))
+_LAST_ROW[3, 3] = 1.0
+N_HISTORY = -PAST[0] + 2                     # frames −51 … 0 kept (the oldest for a central difference)
+N_FUTURE = N_POINTS - CURRENT - 1            # r = 6
 
 
 @dataclass(frozen=True)
@@ -99,6 +119,25 @@ def _rz(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def _base_rotation(yaw: float) -> np.ndarray:
+    """ᴵR_B = R_z(yaw) BASE_UPRIGHT, written out (BASE_UPRIGHT only flips the signs of two columns)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[-c, s, 0.0], [-s, -c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _reading(value) -> tuple[float, float] | None:
+    """A joystick direction as a pair of floats when it plainly is one ((2,) tuple, list or float
+    array), to recognise a held stick; None otherwise (then it is checked and processed again)."""
+    if type(value) is tuple and len(value) == 2 and type(value[0]) is float and type(value[1]) is float:
+        return value
+    if isinstance(value, np.ndarray):
+        return (float(value[0]), float(value[1])) if value.shape == (2,) and value.dtype.kind == "f" else None
+    if isinstance(value, (tuple, list)) and len(value) == 2 and all(
+            isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)) for v in value):
+        return float(value[0]), float(value[1])
+    return None
+
+
 class TrajectoryGenerator:
     """Autoregressive MANN generation driven by joystick directions (module docstring).
 
@@ -114,6 +153,9 @@ class TrajectoryGenerator:
     as a 60 Hz :class:`~adherent_lite.retarget.RetargetedTrajectory` whose joint velocities are the
     network's ṡ, ``orientation_errors`` zeros (no human target) and ``metadata`` holds the
     blending coefficients, joystick inputs and stop flags.
+
+    The network runs through a :class:`~adherent_lite.mann.model.SamplePredictor` made at
+    construction (views of the model's tensors: in-place weight updates carry over).
     """
 
     def __init__(self, model: MANN, robot=None, initial_joints=None, stop_threshold: float = STOP_THRESHOLD,
@@ -127,8 +169,8 @@ class TrajectoryGenerator:
             raise ValueError(f"model must map {LAYOUT.input_size} inputs to {LAYOUT.output_size} outputs "
                              f"(Eqs. 5.4.1/5.4.2) or, with the crouching head block, {HEAD_LAYOUT.input_size} to "
                              f"{HEAD_LAYOUT.output_size} (Eqs. 6.3.1/6.3.2); got {model.input_size} -> {model.output_size}")
-        self.layout = HEAD_LAYOUT if sizes[0] == HEAD_LAYOUT.input_size else LAYOUT
-        self.crouching = self.layout.head
+        self.layout = layout = HEAD_LAYOUT if sizes[0] == HEAD_LAYOUT.input_size else LAYOUT
+        self.crouching = layout.head
         metadata = getattr(model, "metadata", {})
         if head_targets is None:
             stored = metadata.get("head_targets")
@@ -137,6 +179,7 @@ class TrajectoryGenerator:
             raise TypeError(f"head_targets must be a HeadTargets; got {type(head_targets).__name__}")
         self.head_targets = head_targets
         self.model = model.eval()
+        self._predict = SamplePredictor(model)
         self.robot = robot or icub()
         self.stop_threshold = float(stop_threshold)
         if joystick_axes is None:
@@ -144,11 +187,11 @@ class TrajectoryGenerator:
         self.joystick_axes = joystick.check_axes(joystick_axes)
         if initial_joints is None:
             stored = metadata.get("initial_joints")
-            initial_joints = stored if stored is not None else model.y_mean[self.layout.y["s"]].numpy()
+            initial_joints = stored if stored is not None else model.y_mean[layout.y["s"]].numpy()
         s0 = as_array(initial_joints, (self.robot.n_joints,), "initial_joints")
-        self._base = FeasibleBase(self.robot)
         self._chest = self.robot.check_frame("chest")
         self._head = self.robot.check_frame(HEAD_FRAME)
+        self._base = FeasibleBase(self.robot, frames=(self._chest, self._head))  # their poses from the same pass
         self._dt = 1.0 / FPS
         # face +x exactly: undo the yaw the posture gives the facing direction
         self._yaw = 0.0
@@ -157,37 +200,58 @@ class TrajectoryGenerator:
         position = self._base.start(R, s0, (0.0, 0.0))
         self._facing_now = self._facing(R, s0)
         head = self._head_position(R, position)
-        self._history_xy = np.zeros((-PAST[0] + 2, 2))          # ground positions, frames −51 … 0
-        self._history_dir = np.tile(self._facing_now, (-PAST[0] + 2, 1))
-        self._history_head = np.tile(self._head_feature(R, position, head), (-PAST[0] + 2, 1))
-        r = WINDOW_OFFSETS.size - CURRENT - 1
-        self._future = (np.zeros((r, 2)), np.tile([1.0, 0.0], (r, 1)), np.zeros((r, 2)))  # at rest
-        self._future_head = self._history_head[-r:].copy()
+        # the generated past, frames −51 … 0, one row each: ground position, facing direction, head h
+        # (updated in place: the rows move up one at each step)
+        self._history = np.zeros((N_HISTORY, 6))
+        self._history[:, 2:4] = self._facing_now
+        self._history[:, 4:6] = self._head_feature(R, position, head)
+        # the window blocks, in their order in x and y: (H,) P, D, V; their r future points, the
+        # network's last prediction, start at rest
+        self._blocks = ("H", "P", "D", "V") if layout.head else ("P", "D", "V")
+        nb = len(self._blocks)
+        self._x_window = slice(layout.x[self._blocks[0]].start, layout.x["V"].stop)
+        self._y_window = slice(layout.y[self._blocks[0]].start, layout.y["V"].stop)
+        self._future = np.zeros((nb, N_FUTURE, 2))
+        self._future[nb - 2, :, 0] = 1.0  # D: facing forward
+        if layout.head:
+            self._future[0] = self._history[-N_FUTURE:, 4:6]
+        # Ψ of Eq. (5.4.3): t^τ and 1 − t^τ per block (τ_H, τ_P, τ_D, τ_V)
+        taus = (crouch_button.TAU_H,) * layout.head + (joystick.TAU_P, joystick.TAU_D, joystick.TAU_V)
+        self._w = np.array([joystick.blending_weights(N_FUTURE, tau)[:, None] for tau in taus])
+        self._1_w = 1 - self._w
+        self._head_desired = {b: crouch_button.desired_head_trajectory(b, head_targets) for b in (False, True)}
         self._joints = (s0, np.zeros_like(s0))
         self._y_prev = None
-        self._weights = tuple(joystick.blending_weights(r, tau)[:, None]
-                              for tau in (joystick.TAU_P, joystick.TAU_D, joystick.TAU_V))
-        self._past = PAST - PAST[0] + 1
-        self._u_key = self._u = None
+        self._past = PAST - PAST[0] + 1               # rows of frames −50, −40, …, 0 in the history
+        self._k_next, self._k_prev = self._past[:-1] + 1, self._past[:-1] - 1
+        self._s, self._s_dot, self._yaw_rate = layout.y["s"], layout.y["s_dot"], layout.y["yaw_rate"].start
+        self._u_key = self._U = None
         self.last_input = None
         self._frames, self._inputs = [], []
         self._record(0.0, R, position, s0, np.zeros_like(s0), np.full(model.n_experts, np.nan), False,
-                     np.zeros((r, 2)), (0.0, 0.0), (0.0, 0.0), head, False)
+                     np.zeros((N_FUTURE, 2)), (0.0, 0.0), (0.0, 0.0), head, False)
 
     # -- kinematics ----------------------------------------------------------------------------------
     def _facing(self, R_base, s=None) -> np.ndarray:
         """World facing direction of base orientation R_base and joints s (§5.4.1); s=None reuses
-        the forward kinematics the feasible base has just computed at (R_base, joints)."""
+        the forward kinematics the feasible base has just computed at (R_base, joints).
+
+        :func:`~adherent_lite.mann.features.facing_directions` of (ᴵR_B, ᴵR_B ᴮR_T) written out
+        for iCub's axes, base −x and chest +z: the same operations on the same numbers (tested)."""
         sole = self._base.kinematics
         if s is not None:
             sole.relative_vertices(R_base, s)  # forward kinematics at s, base at the identity
-        R_chest = R_base @ sole.kinematics.frame_pose(self._chest)[:3, :3]
-        return facing_directions(R_base, R_chest)
+        R_chest = R_base @ sole.poses[2, :3, :3]
+        a, b = float(R_chest[0, 2] - R_base[0, 0]), float(R_chest[1, 2] - R_base[1, 0])
+        norm = math.sqrt(a * a + b * b)
+        if norm < 1e-9:
+            raise ValueError("the ground projection of the base + chest frontal axes must be non-zero 2-D directions")
+        return np.array([a / norm, b / norm])
 
     def _head_position(self, R_base, position) -> np.ndarray:
         """World position of the head frame for the base (R_base, position), reusing the forward
         kinematics of the last :meth:`_facing` or feasible-base call at these joints."""
-        return position + R_base @ self._base.kinematics.kinematics.frame_pose(self._head)[:3, 3]
+        return position + R_base @ self._base.kinematics.poses[3, :3, 3]
 
     @staticmethod
     def _head_feature(R_base, position, head) -> np.ndarray:
@@ -195,45 +259,57 @@ class TrajectoryGenerator:
         return np.array([R_base[:, 0] @ (head - position), head[2]])
 
     # -- the loop ------------------------------------------------------------------------------------
-    def _desired(self, motion_direction, facing_direction) -> joystick.DesiredTrajectory:
-        """u for the joystick reading, reused while the reading does not change (a held stick)."""
-        key = (motion_direction, facing_direction)
-        try:
-            if key == self._u_key:
-                return self._u
-        except (TypeError, ValueError):  # arrays compare elementwise: no reuse
-            key = None
-        self._u = joystick.desired_trajectory(motion_direction, facing_direction, axes=self.joystick_axes)
-        self._u_key = key if isinstance(motion_direction, tuple) and isinstance(facing_direction, tuple) else None
-        return self._u
+    def _desired(self, motion_direction, facing_direction, crouch: bool) -> tuple[np.ndarray, tuple | None]:
+        """The user's future (blocks, r, 2) for the joystick reading and the button, and the reading
+        as floats (None when it is not a plain pair); reused while they do not change (a held
+        stick: no joystick processing at all)."""
+        m, f = _reading(motion_direction), _reading(facing_direction)
+        key = None if m is None or f is None else (m, f, crouch)
+        if key is not None and key == self._u_key:
+            return self._U, key
+        u = joystick.desired_trajectory(motion_direction, facing_direction, axes=self.joystick_axes)
+        self._u_key, self._U = key, self._stack(u, crouch)
+        return self._U, key
 
-    def _input(self, u: joystick.DesiredTrajectory, crouch: bool = False) -> np.ndarray:
+    def _stack(self, u: joystick.DesiredTrajectory, crouch: bool) -> np.ndarray:
+        """u (and the button's H*) as one (blocks, r, 2) array in the window's block order."""
+        blocks = (u.positions, u.directions, u.velocities)
+        return np.array((self._head_desired[crouch],) + blocks if self.crouching else blocks)
+
+    def _input(self, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """x_i of Eq. (5.4.1) (Eq. 6.3.1 with the head block) for the user's future U, and the
+        blended future (blocks, r, 2) that went into it."""
         c, s = self._facing_now
         R = np.array([[c, -s], [s, c]])  # ᴵR_L
-        w_p, w_d, w_v = self._weights
-        P = np.empty((WINDOW_OFFSETS.size, 2))
-        D, V = np.empty_like(P), np.empty_like(P)
-        P[:CURRENT + 1] = (self._history_xy[self._past] - self._history_xy[-1]) @ R
-        D[:CURRENT + 1] = self._history_dir[self._past] @ R
-        xy, k = self._history_xy, self._past[:-1]
-        V[:CURRENT] = (xy[k + 1] - xy[k - 1]) @ R / (2 * self._dt)  # central differences, as the features
-        V[CURRENT] = (xy[-1] - xy[-2]) @ R / self._dt              # the newest frame: backward
-        P[CURRENT + 1:] = (1 - w_p) * self._future[0] + w_p * u.positions  # Ψ of Eq. (5.4.3)
-        d = (1 - w_d) * self._future[1] + w_d * u.directions
-        D[CURRENT + 1:] = d / np.sqrt((d * d).sum(1, keepdims=True))
-        V[CURRENT + 1:] = (1 - w_v) * self._future[2] + w_v * u.velocities
-        step = np.diff(P[CURRENT:], axis=0)
+        history = self._history
+        past = history[self._past]          # frames −50, −40, …, 0
+        xy = history[:, :2]
+        # the past window of P, D, V, rotated into L in one product
+        Q = np.empty((3 * (CURRENT + 1), 2))
+        np.subtract(past[:, :2], xy[-1], out=Q[:CURRENT + 1])
+        Q[CURRENT + 1:2 * CURRENT + 2] = past[:, 2:4]
+        np.subtract(xy[self._k_next], xy[self._k_prev], out=Q[2 * CURRENT + 2:-1])  # central differences, as the features
+        np.subtract(xy[-1], xy[-2], out=Q[-1])                                    # the newest frame: backward
+        Q = Q @ R
+        Q[2 * CURRENT + 2:-1] /= 2 * self._dt
+        Q[-1] /= self._dt
+        # the future: Ψ of Eq. (5.4.3) on every block at once, facing directions re-normalized
+        B = self._1_w * self._future + self._w * U
+        d = B[-2]
+        B[-2] = d / np.sqrt((d * d).sum(1, keepdims=True))
         layout = self.layout
         x = np.empty(layout.input_size)
-        for block, value in (("P", P), ("D", D), ("V", V)):
-            x[layout.x[block]] = value.T.ravel()  # vec by rows: all x, then all y
+        window = x[self._x_window].reshape(len(self._blocks), 2, N_POINTS)  # [block, axis, point]: vec by rows
+        window[-3:, :, :CURRENT + 1] = Q.reshape(3, CURRENT + 1, 2).transpose(0, 2, 1)
+        window[:, :, CURRENT + 1:] = B.transpose(0, 2, 1)
+        if layout.head:  # Eq. (6.3.1): the generated past h, the future blended with the button
+            window[0, :, :CURRENT + 1] = past[:, 4:6].T
+        path = np.empty((N_FUTURE + 1, 2))
+        path[0], path[1:] = Q[CURRENT], B[-3]
+        step = np.diff(path, axis=0)
         x[layout.x["l"]] = np.sqrt((step * step).sum(1)).sum()
         x[layout.x["s_prev"]], x[layout.x["s_dot_prev"]] = self._joints
-        if layout.head:  # Eq. (6.3.1): the generated past h, the blended future (the crouch button)
-            H = crouch_button.head_window(self._history_head[self._past], self._future_head, crouch,
-                                          self.head_targets)
-            x[layout.x["H"]] = layout.flatten(H)
-        return x
+        return x, B
 
     def step(self, motion_direction=(0.0, 0.0), facing_direction=(1.0, 0.0), desired=None,
              crouch=False) -> GeneratorState:
@@ -249,47 +325,43 @@ class TrajectoryGenerator:
         if crouch and not self.crouching:
             raise ValueError("crouch=True needs a MANN trained with the head features (161 inputs, "
                              "load_pretrained_mann(crouching=True)); this one has 137")
-        layout = self.layout
-        x = self._input(desired or self._desired(motion_direction, facing_direction), crouch)
+        if desired is None:
+            U, reading = self._desired(motion_direction, facing_direction, crouch)
+        else:
+            U, reading = self._stack(desired, crouch), None
+        x, future = self._input(U)
         self.last_input = x
-        model = self.model
-        with torch.inference_mode():
-            xn = (torch.from_numpy(x.astype(np.float32)).unsqueeze(0) - model.x_mean) / model.x_std
-            theta = model.gate(xn)
-            yn = model.motion(xn, theta)[0]
-            y = (yn * model.y_std + model.y_mean).numpy().astype(np.float64)
-        stopped = self._y_prev is not None and float(torch.linalg.vector_norm(yn - self._y_prev)) < self.stop_threshold
-        self._y_prev = yn
+        y, theta, y_z = self._predict(x)
+        stopped = self._y_prev is not None and float(np.sqrt(np.dot(d := y_z - self._y_prev, d))) < self.stop_threshold
+        self._y_prev = y_z
         c, sn = self._facing_now
-        future_world = layout.points(x[layout.x["P"]])[CURRENT + 1:] @ np.array([[c, sn], [-sn, c]]) \
-            + self._history_xy[-1]
-        s = np.clip(y[layout.y["s"]], self.robot.lower_limits, self.robot.upper_limits)
-        s_dot = y[layout.y["s_dot"]]
-        self._yaw += 0.0 if stopped else float(y[layout.y["yaw_rate"]][0]) * self._dt
-        R = _rz(self._yaw) @ BASE_UPRIGHT
+        future_world = future[-3] @ np.array([[c, sn], [-sn, c]]) + self._history[-1, :2]
+        s = np.clip(y[self._s], self.robot.lower_limits, self.robot.upper_limits)
+        s_dot = y[self._s_dot]
+        self._yaw += 0.0 if stopped else float(y[self._yaw_rate]) * self._dt
+        R = _base_rotation(self._yaw)
         position = self._base.step(R, s)
         facing = self._facing(R)
         head = self._head_position(R, position)
-        xy = position[:2]
-        self._history_xy = np.vstack([self._history_xy[1:], xy])
-        self._history_dir = np.vstack([self._history_dir[1:], facing])
-        points = layout.points
-        self._future = (points(y[layout.y["P"]]), points(y[layout.y["D"]]), points(y[layout.y["V"]]))
-        if layout.head:
-            self._history_head = np.vstack([self._history_head[1:], self._head_feature(R, position, head)])
-            self._future_head = points(y[layout.y["H"]])
+        history = self._history
+        history[:-1] = history[1:]
+        history[-1, :2], history[-1, 2:4] = position[:2], facing
+        if self.crouching:
+            history[-1, 4:6] = self._head_feature(R, position, head)
+        self._future = y[self._y_window].reshape(len(self._blocks), 2, N_FUTURE).transpose(0, 2, 1)
         self._joints = (s, s_dot)
         self._facing_now = facing
-        return self._record(self._frames[-1].time + self._dt, R, position, s, s_dot, theta[0].numpy().astype(float),
-                            stopped, future_world, motion_direction, facing_direction, head, crouch)
+        return self._record(self._frames[-1].time + self._dt, R, position, s, s_dot, theta, stopped, future_world,
+                            motion_direction, facing_direction, head, crouch, reading)
 
-    def _record(self, t, R, position, s, s_dot, theta, stopped, future, motion, facing, head, crouch) -> GeneratorState:
-        H = np.eye(4)
+    def _record(self, t, R, position, s, s_dot, theta, stopped, future, motion, facing, head, crouch,
+                reading=None) -> GeneratorState:
+        H = _LAST_ROW.copy()
         H[:3, :3], H[:3, 3] = R, position
         state = GeneratorState(float(t), H, s, s_dot, self._base.foot, self._base.vertex, self._base.contact.copy(),
                                theta, self._facing_now.copy(), bool(stopped), future, head, bool(crouch))
         self._frames.append(state)
-        self._inputs.append((tuple(map(float, motion)), tuple(map(float, facing))))
+        self._inputs.append(reading[:2] if reading is not None else (tuple(map(float, motion)), tuple(map(float, facing))))
         return state
 
     @property

@@ -43,6 +43,7 @@ Processing:
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -95,6 +96,18 @@ def quadratic_bezier(p0, p1, p2, t) -> np.ndarray:
     return (1 - t) ** 2 * p0 + 2 * (1 - t) * t * p1 + t ** 2 * p2
 
 
+@functools.lru_cache(maxsize=8)
+def _dense_curve(n_dense: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The dense parameter t (n_dense,) of :func:`bezier_by_arc_length` and its Bernstein factors
+    (1−t)², 2(1−t)t, t², computed once per size (read-only) and in the order
+    :func:`quadratic_bezier` evaluates them, so that the curve comes out bit for bit the same."""
+    t = np.linspace(0.0, 1.0, n_dense)
+    arrays = (t, (1 - t) ** 2, 2 * (1 - t) * t, t ** 2)
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
+
+
 def bezier_by_arc_length(p0, p1, p2, fractions, n_dense: int = 513) -> np.ndarray:
     """Points (len(fractions), 2) of the Bézier curve at the given fractions of its arc length
     (the length from a dense polyline of ``n_dense`` points, inverted by linear interpolation).
@@ -102,16 +115,27 @@ def bezier_by_arc_length(p0, p1, p2, fractions, n_dense: int = 513) -> np.ndarra
     >>> bezier_by_arc_length((0, 0), (0.4, 0), (0.4, 0), [0.5, 1.0]).round(6).tolist()
     [[0.2, 0.0], [0.4, 0.0]]
     """
-    t = np.linspace(0.0, 1.0, n_dense)
-    dense = quadratic_bezier(p0, p1, p2, t)
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(dense, axis=0).T))])
+    p0, p1, p2 = (np.asarray(p, dtype=float) for p in (p0, p1, p2))
+    t, a, b, c = _dense_curve(int(n_dense))
+    # quadratic_bezier(p0, p1, p2, t) one coordinate at a time (contiguous arrays: faster than
+    # broadcasting (n, 1) against (2,), and the same operations on every element)
+    x = a * p0[0] + b * p1[0] + c * p2[0]
+    y = a * p0[1] + b * p1[1] + c * p2[1]
+    s = np.empty(t.size)
+    s[0] = 0.0
+    np.cumsum(np.hypot(np.diff(x), np.diff(y)), out=s[1:])
     if s[-1] == 0.0:
-        return np.repeat(dense[:1], len(fractions), axis=0)
-    return quadratic_bezier(p0, p1, p2, np.interp(np.asarray(fractions, dtype=float) * s[-1], s, t))
+        return np.repeat([[x[0], y[0]]], len(fractions), axis=0)
+    t = np.interp(np.asarray(fractions, dtype=float) * s[-1], s, t)
+    u = 1 - t  # quadratic_bezier at the arc-length parameters, again one coordinate at a time
+    a, b, c = u ** 2, 2 * u * t, t ** 2
+    return np.column_stack([a * p0[0] + b * p1[0] + c * p2[0], a * p0[1] + b * p1[1] + c * p2[1]])
 
 
 def check_axes(axes) -> tuple[float, float, float]:
     """(forward, backward, side) semi-axes [m], each positive."""
+    if type(axes) is tuple and len(axes) == 3 and all(type(v) is float and 0.0 < v < math.inf for v in axes):
+        return axes  # already checked (a generator passes its own at every frame)
     a = as_array(axes, (3,), "axes")
     if np.any(a <= 0):
         raise ValueError(f"axes must be positive (forward, backward, side) semi-axes in metres; got {a.tolist()}")
@@ -128,7 +152,12 @@ def bezier_control_points(motion_direction, axes=AXES) -> tuple[np.ndarray, np.n
     m = check_motion_direction(motion_direction)
     if not np.any(m):  # stop: the whole path collapses on the current position
         return np.zeros(2), np.zeros(2), np.zeros(2)
-    a_forward, a_backward, a_side = check_axes(axes)
+    return _control_points(m, check_axes(axes))
+
+
+def _control_points(m: np.ndarray, axes: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`bezier_control_points` of a checked, non-zero motion direction and checked axes."""
+    a_forward, a_backward, a_side = axes
     forward = m[0] >= 0
     p2 = np.array([(a_forward if forward else a_backward) * m[0], a_side * m[1]])
     if forward:
@@ -142,27 +171,38 @@ def facing_angle(motion_direction, facing_direction) -> float:
     """ϑ: angle of the facing direction from the local forward axis, limited to ±π/4 when walking
     forward (m_x ≥ |m_y|) and ±π/9 otherwise; 0 for a stop request or a (0, 0) facing direction."""
     m = check_motion_direction(motion_direction)
-    f = as_array(facing_direction, (2,), "facing_direction")
+    return _facing_angle(m, as_array(facing_direction, (2,), "facing_direction"))
+
+
+def _facing_angle(m: np.ndarray, f: np.ndarray) -> float:
+    """:func:`facing_angle` of a checked motion direction and a checked facing direction."""
     if not np.any(m) or not np.any(f):
         return 0.0
     limit = MAX_FACING_FORWARD if m[0] >= abs(m[1]) else MAX_FACING_OTHER
-    return float(np.clip(math.atan2(f[1], f[0]), -limit, limit))
+    return float(min(max(math.atan2(f[1], f[0]), -limit), limit))
 
 
 def desired_trajectory(motion_direction, facing_direction, n_points: int = N_FUTURE,
                        horizon: float = HORIZON, axes=AXES) -> DesiredTrajectory:
     """u = {P*, D*, V*} of thesis §5.4.2 for one joystick reading (module docstring, steps 1–3);
-    ``axes`` as in :func:`bezier_control_points`."""
+    ``axes`` as in :func:`bezier_control_points`. Each argument is checked once (a generator calls
+    this at every frame in which the stick moves)."""
     n_points = as_count(n_points, "n_points")
     horizon = as_positive(horizon, "horizon")
     m = check_motion_direction(motion_direction)
-    angle = facing_angle(m, facing_direction)
+    angle = _facing_angle(m, as_array(facing_direction, (2,), "facing_direction"))
     j = np.arange(1, n_points + 1) / n_points
-    positions = bezier_by_arc_length(*bezier_control_points(m, axes), j)
+    axes = check_axes(axes)
+    stop = not np.any(m)
+    control = (np.zeros(2),) * 3 if stop else _control_points(m, axes)
+    positions = bezier_by_arc_length(*control, j)
     angles = angle * j
     directions = np.column_stack([np.cos(angles), np.sin(angles)])
-    velocities = np.diff(np.vstack([np.zeros(2), positions]), axis=0) / (horizon / n_points)
-    return DesiredTrajectory(positions, directions, velocities, angle, not np.any(m))
+    velocities = np.empty_like(positions)  # V*_j = (P*_j − P*_{j−1}) / (T/r), P*_0 = 0
+    velocities[0] = positions[0] - 0.0
+    np.subtract(positions[1:], positions[:-1], out=velocities[1:])
+    velocities /= horizon / n_points
+    return DesiredTrajectory(positions, directions, velocities, angle, stop)
 
 
 def blending_weights(n_points: int, tau: float) -> np.ndarray:

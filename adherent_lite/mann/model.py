@@ -206,6 +206,60 @@ class MANN(nn.Module):
         self.metadata = ckpt.get("metadata", {})
 
 
+class SamplePredictor:
+    """One sample at a time through a MANN in eval mode, for the generator's 60 Hz loop (thesis §5.4):
+    ``predictor(x)`` → ``(y, theta, y_z)``, the physical output (output_size,) float64, θ (K,) float64
+    and the z-scored output (output_size,) float32, for one physical input x (input_size,) float64
+    that the caller has checked (finite, right size).
+
+    The same numbers as :meth:`MANN.predict`, bit for bit (tested): the same kernels on the same
+    tensors — each layer's ``F.linear`` (the experts stacked, as :class:`BlendedLinear` does), the
+    expert bias added to the (K, out) outputs, the K-term blend as one batched product, ELU, softmax
+    — and the z-scoring and its inverse as float32 numpy operations, which round exactly as torch's.
+    What it saves is the overhead around them for a one-row batch (about a third of the network's
+    time on one core): the module calls, reshapes of the weights, the input checks, the grad-mode
+    switch (its tensors are detached views, so autograd has nothing to record) and the Python
+    wrapper of ``F.elu`` (its kernel is called directly). The views follow in-place changes of the
+    weights and statistics (``load_weights``, ``set_normalization``) but not replaced parameters, and
+    dropout is never applied.
+    """
+
+    def __init__(self, model: MANN):
+        if not isinstance(model, MANN):
+            raise TypeError(f"model must be a MANN; got {type(model).__name__}")
+        self.model = model
+        self._gating = [(layer.weight.detach(), layer.bias.detach()) for layer in model.gating]
+        self._layers = [(layer.weight.detach().reshape(layer.n_experts * layer.out_features, layer.in_features),
+                         layer.bias.detach(), layer.n_experts, layer.out_features) for layer in model.layers]
+        self._x_mean, self._x_std, self._y_mean, self._y_std = (
+            getattr(model, name).detach().numpy() for name in ("x_mean", "x_std", "y_mean", "y_std"))
+        indices = model.config["gating_indices"]
+        self._gating_index = None if indices is None else np.array(indices)
+
+    def __call__(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        xn = (x.astype(np.float32) - self._x_mean) / self._x_std  # normalize_x
+        h = x_t = torch.from_numpy(xn[None])
+        if self._gating_index is not None:
+            h = torch.from_numpy(xn[None, self._gating_index])
+        last = len(self._gating) - 1
+        for i, (weight, bias) in enumerate(self._gating):  # MANN.gate
+            h = F.linear(h, weight, bias)
+            if i < last:
+                h = _elu(h)
+        theta = torch.softmax(h, dim=1)
+        blend = theta.unsqueeze(1)
+        h, last = x_t.unsqueeze(1), len(self._layers) - 1  # (1, 1, n) throughout: no reshape between layers
+        for i, (weight, bias, k, out) in enumerate(self._layers):  # MANN.motion: Σ_k θ_k (W_k h + b_k)
+            h = torch.bmm(blend, F.linear(h, weight).view(1, k, out) + bias)
+            if i < last:
+                h = _elu(h)
+        y_z = h.numpy()[0, 0]
+        return (y_z * self._y_std + self._y_mean).astype(np.float64), theta.numpy()[0].astype(np.float64), y_z
+
+
+_elu = torch._C._nn.elu  # what F.elu(h) calls (alpha 1), without its Python-level argument handling
+
+
 def _read(path_or_checkpoint) -> dict:
     if isinstance(path_or_checkpoint, dict):
         ckpt = path_or_checkpoint

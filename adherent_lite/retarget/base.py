@@ -62,17 +62,25 @@ class SoleKinematics:
     ``kinematics`` (:class:`adherent_lite.kinematics.Kinematics`) keeps the base at the identity and
     holds the joints of the last call: its frame poses are relative to the base (ᴮH_F); vertices are
     turned into world axes with the base orientation (ᴵp − ᴵp_B = ᴵR_B ᴮp).
+
+    ``frames``: more frames whose base-relative poses the same forward-kinematics pass reads out;
+    after each :meth:`relative_vertices`, ``poses`` (2 + len(frames), 4, 4) holds ᴮH_F of the two
+    sole frames, then of ``frames`` (the MANN generator's chest and head: no second lookup).
     """
 
-    def __init__(self, robot):
+    def __init__(self, robot, frames=()):
         self.kinematics = Kinematics.from_robot(robot).update(np.eye(4), robot.neutral_joints())
         self.frames = tuple(robot.sole_rectangle(foot).frame for foot in FEET)
+        self.extra_frames = tuple(robot.check_frame(f) for f in frames)
         self.corners = sole_vertices(robot)
+        self._read = self.frames + self.extra_frames
+        self.poses = None
 
     def relative_vertices(self, R_base, s) -> np.ndarray:
         """(8, 3) vertex positions minus the base position, world axes, for base orientation R_base."""
-        H = self.kinematics.update_joints(s).frame_poses(self.frames)
-        relative = np.concatenate([corners @ H_F[:3, :3].T + H_F[:3, 3] for H_F, corners in zip(H, self.corners)])
+        H = self.poses = self.kinematics.update_joints(s).frame_poses(self._read)
+        soles = H[:2]  # corners @ ᴮR_F^T + ᴮp_F, both feet in one stacked product
+        relative = (np.matmul(self.corners, soles[:, :3, :3].transpose(0, 2, 1)) + soles[:, None, :3, 3]).reshape(8, 3)
         return relative @ np.asarray(R_base).T
 
 
@@ -90,13 +98,14 @@ class FeasibleBase:
     :func:`feasible_base` runs it over a whole trajectory; the MANN generator steps it as it
     predicts each new configuration. ``start`` places the first frame (lowest vertex on the ground,
     base at ``initial_xy``); each ``step`` holds the contact vertex and returns the base position.
-    No input validation here (the callers check their arrays once).
+    No input validation here (the callers check their arrays once). ``frames``: see
+    :class:`SoleKinematics` (their poses end up in ``kinematics.poses``).
 
     Attributes after each call: ``vertex`` (0..7), ``contact`` (3,) and ``foot`` ("left"/"right").
     """
 
-    def __init__(self, robot, switch_tolerance: float = 1e-4):
-        self.kinematics = SoleKinematics(robot)
+    def __init__(self, robot, switch_tolerance: float = 1e-4, frames=()):
+        self.kinematics = SoleKinematics(robot, frames)
         self.switch_tolerance = checks.as_positive(switch_tolerance, "switch_tolerance", allow_zero=True)
         self.vertex, self.contact = -1, np.zeros(3)
 
