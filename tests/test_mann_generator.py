@@ -224,8 +224,8 @@ class ReferenceGenerator:
             xn = (torch.from_numpy(x.astype(np.float32)).unsqueeze(0) - m.x_mean) / m.x_std
             yn = m.motion(xn, m.gate(xn))[0]
             y = (yn * m.y_std + m.y_mean).numpy().astype(np.float64)
-        stopped = self.y_prev is not None and float(torch.linalg.vector_norm(yn - self.y_prev)) < self.tau
-        self.y_prev = yn
+        stopped = self.y_prev is not None and np.linalg.norm(y - self.y_prev) < self.tau  # Eq. (5.4.2)'s units
+        self.y_prev = y
         s_new = np.clip(y[L.y["s"]], self.robot.lower_limits, self.robot.upper_limits)
         if not stopped:
             self.yaw += float(y[L.y["yaw_rate"]][0]) * dt
@@ -257,20 +257,25 @@ def _joystick_script(n):
 
 
 def _head_model(seed=0):
-    """A full-size crouching MANN (161 -> 113), random weights of a fixed seed, outputs near standing."""
+    """A full-size crouching MANN (161 -> 113), random weights of a fixed seed, with the shipped upright
+    model's z-score statistics for the blocks they share (the head block: about the Table 6.4 values)."""
     from adherent_lite.mann.features import HEAD_LAYOUT
-    from adherent_lite.retarget.wbgr import robot_reference_joints
-    from adherent_lite.robots import icub
+    from adherent_lite.mann.model import load_pretrained_mann
 
+    shipped = load_pretrained_mann()
     torch.manual_seed(seed)
     net = MANN(input_size=HEAD_LAYOUT.input_size, output_size=HEAD_LAYOUT.output_size)
-    y = np.zeros(HEAD_LAYOUT.output_size)
-    y[HEAD_LAYOUT.y["D"]] = HEAD_LAYOUT.flatten(np.tile([1.0, 0.0], (6, 1)))
-    y[HEAD_LAYOUT.y["H"]] = HEAD_LAYOUT.flatten(np.tile((-0.06, 0.86), (6, 1)))
-    y[HEAD_LAYOUT.y["s"]] = robot_reference_joints(icub())
-    std = np.full(HEAD_LAYOUT.output_size, 0.02)
-    std[HEAD_LAYOUT.y["yaw_rate"]] = 0.5
-    net.set_normalization(np.zeros(HEAD_LAYOUT.input_size), np.ones(HEAD_LAYOUT.input_size), y, std)
+    stats = []
+    for name, blocks, n_head in (("x", HEAD_LAYOUT.x, 12), ("y", HEAD_LAYOUT.y, 6)):
+        head = blocks["H"]
+        for kind, head_value in (("mean", np.repeat([-0.06, 0.86], n_head)), ("std", np.full(2 * n_head, 0.05))):
+            v = np.empty(head.stop + getattr(shipped, f"{name}_{kind}").numel())
+            v[head], v[head.stop:] = head_value, getattr(shipped, f"{name}_{kind}").numpy()
+            stats.append(v)
+    net.set_normalization(*stats)
+    with torch.no_grad():  # livelier than the default initialization: the robot moves and the stop matters
+        for layer in net.layers:
+            layer.weight.mul_(2.0)
     return net.eval()
 
 
@@ -279,7 +284,7 @@ def test_200_steps_equal_the_plain_reference_loop(which):
     from adherent_lite.mann.model import load_pretrained_mann
 
     model = load_pretrained_mann() if which == "shipped upright" else _head_model()
-    gen, ref = TrajectoryGenerator(model, stop_threshold=0.3), ReferenceGenerator(model, stop_threshold=0.3)
+    gen, ref = TrajectoryGenerator(model, stop_threshold=0.2), ReferenceGenerator(model, stop_threshold=0.2)
     for m, f, crouch, desired in _joystick_script(200):
         crouch = crouch and gen.crouching
         gen.step(m, f, desired=desired, crouch=crouch)
@@ -310,3 +315,27 @@ def test_sample_predictor_is_predict_bit_for_bit():
             assert np.array_equal(y, y_ref) and np.array_equal(theta, theta_ref)
     with pytest.raises(TypeError, match="model must be a MANN"):
         SamplePredictor(torch.nn.Linear(3, 3))
+
+
+def test_stop_detection_with_the_shipped_model():
+    """Stand 1 s, walk 4 s, stop 4 s, stick released facing left 3 s (a stop request), stop 3 s: the stop
+    (||y_i - y_{i-1}|| < 0.05 in the units of Eq. 5.4.2) fires while the robot stands at rest at the
+    start and never while it walks; where it fires the yaw does not move. (The shipped model does not
+    settle after the stop: it keeps stepping, so the later standing phases give it nothing to detect.)"""
+    from adherent_lite.mann.model import load_pretrained_mann
+
+    script = [("stand", 1, (0.0, 0.0), (1.0, 0.0)), ("walk", 4, (1.0, 0.0), (1.0, 0.0)),
+              ("stop", 4, (0.0, 0.0), (1.0, 0.0)), ("stop", 3, (0.0, 0.0), (0.0, 1.0)), ("stop", 3, (0.0, 0.0), (1.0, 0.0))]
+    gen = TrajectoryGenerator(load_pretrained_mann())
+    phases = []
+    for name, seconds, motion, facing in script:
+        for _ in range(60 * seconds):
+            gen.step(motion, facing)
+            phases.append(name)
+    traj = gen.trajectory()
+    phases, stopped = np.array(phases), traj.metadata["stopped"][1:]
+    assert stopped[phases == "stand"].sum() >= 5
+    assert not stopped[phases == "walk"].any()
+    assert np.all(traj.metadata["motion_direction"][1:][stopped] == 0)  # only with the stick released
+    yaw = np.arctan2(-traj.base_poses[:, 1, 0], -traj.base_poses[:, 0, 0])
+    assert np.all(np.diff(yaw)[stopped] == 0)

@@ -16,8 +16,10 @@ Each :meth:`TrajectoryGenerator.step` (one 60 Hz frame) does:
    original implementation, the window is centred on the last generated frame, the one of s_{i−1}
    (in the training features it is one frame later): the base of frame i needs s_i.
 3. **Network** — blending coefficients θ_i and y_i (the normalization inside the model).
-4. **Stop detection** — if ‖y_i − y_{i−1}‖ < 0.05 (z-scored outputs, so that the threshold does not
-   depend on units) the base yaw rate is set to 0: no residual in-place rotation when stopped.
+4. **Stop detection** (§5.4.1) — if ‖y_i − y_{i−1}‖ < τ_stop = 0.05, y_i the output of Eq. (5.4.2)
+   in its own units (m, m/s, unit vectors, rad, rad/s), the base yaw rate is set to 0: no residual
+   in-place rotation once the network has stopped (a "desired stop at the network level", which
+   the thesis notes may come several frames after the stick is released). See *Stop detection*.
 5. **Configuration** — s_i, clipped to the joint limits (the retargeted data respects them; a
    prediction beyond them has no kinematic meaning), becomes the joint positions; the base yaw
    integrates ḃ_i (roll and
@@ -35,6 +37,27 @@ generated frames (forward kinematics of each new frame, :mod:`adherent_lite.mann
 network's previous head prediction blended (τ_H 1.5) with the button's constant target,
 :class:`~adherent_lite.mann.crouch.HeadTargets` (default: ``model.metadata["head_targets"]``, the
 averages of the training data, else the thesis' Table 6.4 values).
+
+**Stop detection: which y** (measured; ``stop_threshold`` changes τ_stop). The thesis compares
+consecutive outputs y_i of Eq. (5.4.2) (the ADHERENT code compares consecutive z-scored inputs).
+We compare them in the units of Eq. (5.4.2), not z-scored (our earlier reading): the z-score
+weighs every output alike, so jitter in outputs that barely vary in the data (future facing
+directions with std 0.003–0.02, wrists with std 1e-6) keeps ‖Δy‖ above 0.05 while the robot is
+still. On the test split of the shipped model's dataset, consecutive frames: where the robot is
+still (base < 0.05 m/s now and over its next second, every |ṡ| < 0.1 rad/s; 616 frames), the
+network's one-step predictions fire in 100 % of the frames in these units and in 69 % z-scored
+(the data's own outputs: 99 % and 36 %); while walking (> 0.25 m/s, 14 120 frames) and turning
+(|ḃ| > 0.3 rad/s, 1 060 frames) never, in either; while walking slowly (0.05–0.25 m/s, 17 027
+frames) in 1 % of the frames in these units (166, median speed 0.06 m/s: coming to a stop) and
+never z-scored. In the loop, with the shipped (partially trained) model on "stand 1 s, walk forward
+4 s, stop 4 s, stick released with facing (0, 1) 3 s (a stop request: ϑ = 0, §5.4.2), stop 3 s",
+it fires in 13 of the 60 frames of the first standing second (z-scored it would in 2), never
+while walking (‖Δy‖ ≥ 0.12; z-scored ≥ 0.42) and never in the later stop phases (‖Δy‖ ≥ 0.11):
+that model does not settle after a stop — it keeps stepping, ~0.2 m/s net forward (0.9 m in the
+4 s stop) — nor from rest (told to stand for 10 s it walks 2 m backwards), and the last of the 13
+frames already has the base shuffling (0.18 m/s over 1/6 s). In a longer script (walking with
+steering, sideways, backwards, slowly, with stops) it fired once while moving: one frame of a
+commanded steering walk at 0.13 m/s (‖Δy‖ 0.042); z-scored never.
 
 **Cost of a step** (thesis §5.5.1: ~3 ms per prediction on a 9th-gen i7; goal here ≤ 0.5 ms on one
 core; ``benchmarks/bench_mann.py``). The step gives the same numbers, bit for bit, as the loop
@@ -145,7 +168,8 @@ class TrajectoryGenerator:
     or with the crouching head block (161 → 113); then ``head_targets``
     (:class:`~adherent_lite.mann.crouch.HeadTargets`) are the crouch button's targets (default: the
     model's ``metadata["head_targets"]``, else the thesis' Table 6.4 values).
-    ``robot``: default iCub v2.7. ``stop_threshold``: τ_stop. ``joystick_axes``: the (forward,
+    ``robot``: default iCub v2.7. ``stop_threshold``: τ_stop, on ‖y_i − y_{i−1}‖ in the units of
+    Eq. (5.4.2) (module docstring). ``joystick_axes``: the (forward,
     backward, side) semi-axes of the desired-path shape (§5.4.2). They set the commanded speeds and
     the thesis found its 0.4, 0.25, 0.35 m for its data; default: ``model.metadata["joystick_axes"]``
     when the model was stored with axes found for its own data, else the thesis'. :meth:`step` returns a
@@ -331,9 +355,10 @@ class TrajectoryGenerator:
             U, reading = self._stack(desired, crouch), None
         x, future = self._input(U)
         self.last_input = x
-        y, theta, y_z = self._predict(x)
-        stopped = self._y_prev is not None and float(np.sqrt(np.dot(d := y_z - self._y_prev, d))) < self.stop_threshold
-        self._y_prev = y_z
+        y, theta, _ = self._predict(x)
+        # the stop of §5.4.1: consecutive outputs of Eq. (5.4.2), in its units, almost identical
+        stopped = self._y_prev is not None and math.sqrt((d := y - self._y_prev) @ d) < self.stop_threshold
+        self._y_prev = y
         c, sn = self._facing_now
         future_world = future[-3] @ np.array([[c, sn], [-sn, c]]) + self._history[-1, :2]
         s = np.clip(y[self._s], self.robot.lower_limits, self.robot.upper_limits)
