@@ -4,7 +4,7 @@
   the input features, the network (gating + blended experts) and the feasible-base update with its
   forward kinematics. Goal ≤ 0.5 ms. Timed for the upright model (137 → 101) and the crouching one
   (161 → 113, head block), with the stick moving at every frame and held, three ways in the same run,
-  the generators stepping in turn (so that a change of machine load hits all of them alike):
+  the generators taking turns of 25 steps (so that a change of machine load hits all of them alike):
   (a) ours: the network through :class:`~adherent_lite.mann.model.SamplePredictor`;
   (b) peer: the network through the model's modules (``model.gate``, ``model.motion`` under
       ``torch.inference_mode``), as the step ran it before — the same numbers, bit for bit;
@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import time
+import warnings
 
 import numpy as np
 import torch
@@ -80,13 +81,14 @@ def step_ms(model: MANN, steps: int, held: bool) -> dict[str, float]:
         for _ in range(20):
             gen.step((1.0, 0.0), (1.0, 0.0))
     times = {name: [] for name in gens}
-    names = list(gens)
-    for k in range(steps):
-        motion = (1.0, 0.0) if held else (float(np.cos(k / 50)), float(np.sin(k / 50)))
-        for name in names[k % 3:] + names[:k % 3]:  # rotate who goes first
-            t0 = time.perf_counter()
-            gens[name].step(motion, (1.0, 0.0))
-            times[name].append(time.perf_counter() - t0)
+    block = 25  # each generator runs 25 steps in turn: the same machine load, without one's network
+    for start in range(0, steps, block):  # evicting the other's working set at every step
+        for name, gen in gens.items():
+            for k in range(start, min(start + block, steps)):
+                motion = (1.0, 0.0) if held else (float(np.cos(k / 50)), float(np.sin(k / 50)))
+                t0 = time.perf_counter()
+                gen.step(motion, (1.0, 0.0))
+                times[name].append(time.perf_counter() - t0)
     same = np.array_equal(gens["ours"].trajectory().base_poses, gens["modules"].trajectory().base_poses)
     assert same, "SamplePredictor and the modules must generate the same trajectory"
     return {name: 1e3 * float(np.median(t)) for name, t in times.items()}
@@ -113,7 +115,9 @@ def main(argv=None) -> dict[str, float]:
     with torch.inference_mode():
         naive = naive_motion(model)
         assert torch.allclose(model(x), naive(x, model.gate(x)), atol=1e-5)
-        traced = torch.jit.trace(model, x, check_trace=False)
+        with warnings.catch_warnings():  # the size check in forward is traced as a constant: fine here
+            warnings.simplefilter("ignore")
+            traced = torch.jit.trace(model, x, check_trace=False)
         predictor = SamplePredictor(model)
         res = {"net_ours": median_ms(lambda: model(x), 2000),
                "net_naive": median_ms(lambda: naive(x, model.gate(x)), 2000),
@@ -131,7 +135,8 @@ def main(argv=None) -> dict[str, float]:
             t = step_ms(model, args.steps, held)
             key = f"step_{'crouching' if crouching else 'upright'}_{'held' if held else 'moving'}"
             res.update({f"{key}_{name}": v for name, v in t.items()})
-            print(f"generator step, {label} ({source}), stick {'held' if held else 'moving'}: ours {t['ours']:.3f} ms | "
+            stick = "held" if held else "moving"
+            print(f"generator step, {label} ({source}), stick {stick}: ours {t['ours']:.3f} ms | "
                   f"network through its modules {t['modules']:.3f} ms (x{t['modules'] / t['ours']:.2f}) | "
                   f"naive network {t['naive']:.3f} ms (x{t['naive'] / t['ours']:.2f})")
     print("goal 0.5 ms per step; thesis ~3 ms per prediction")

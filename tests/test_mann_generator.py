@@ -106,6 +106,15 @@ def test_bad_input():
         gen.step((1.0, 1.0), (1.0, 0.0))
     with pytest.raises(ValueError, match="facing_direction must be finite"):
         gen.step((1.0, 0.0), (np.nan, 0.0))
+    gen.step((1.0, 0.0), (1.0, 0.0))  # a held stick skips the joystick processing: bad readings still fail
+    with pytest.raises(ValueError, match="motion_direction must be finite"):
+        gen.step(np.array([np.nan, 0.0]), (1.0, 0.0))
+    with pytest.raises(ValueError, match="motion_direction must have norm <= 1"):
+        gen.step([1.0, 0.5], (1.0, 0.0))
+    with pytest.raises(ValueError, match=r"motion_direction must have shape \(2,\)"):
+        gen.step(np.array([[1.0, 0.0]]), (1.0, 0.0))
+    with pytest.raises(ValueError, match="facing_direction must be finite"):
+        gen.step((1.0, 0.0), np.array([1.0, np.inf]))
     with pytest.raises(TypeError, match="model must be a MANN"):
         TrajectoryGenerator(torch.nn.Linear(137, 101))
     with pytest.raises(ValueError, match="model must map 137 inputs to 101 outputs"):
@@ -252,7 +261,8 @@ def _joystick_script(n):
                 m, f = np.array(m), np.array(f)
         else:
             m, f = [((0.0, 0.0), (1.0, 0.0)), ((1.0, 0.0), (1.0, 0.0)), ((0.0, -1.0), (1.0, 0.0))][(k // 30) % 3]
-        out.append((m, f, (k // 40) % 2 == 1, joystick.desired_trajectory((0.5, 0.2), (1, 0.1)) if k % 37 == 5 else None))
+        recorded = joystick.desired_trajectory((0.5, 0.2), (1, 0.1)) if k % 37 == 5 else None
+        out.append((m, f, (k // 40) % 2 == 1, recorded))
     return out
 
 
@@ -303,7 +313,8 @@ def test_sample_predictor_is_predict_bit_for_bit():
 
     torch.manual_seed(1)
     models = [load_pretrained_mann(), _head_model(), MANN(**SMALL),
-              MANN(input_size=20, output_size=7, n_experts=3, hidden=(24, 8, 16), gating_hidden=(5,), gating_indices=(0, 3, 5))]
+              MANN(input_size=20, output_size=7, n_experts=3, hidden=(24, 8, 16), gating_hidden=(5,),
+                   gating_indices=(0, 3, 5))]
     rng = np.random.default_rng(0)
     for model in models:
         model.eval()
@@ -325,7 +336,8 @@ def test_stop_detection_with_the_shipped_model():
     from adherent_lite.mann.model import load_pretrained_mann
 
     script = [("stand", 1, (0.0, 0.0), (1.0, 0.0)), ("walk", 4, (1.0, 0.0), (1.0, 0.0)),
-              ("stop", 4, (0.0, 0.0), (1.0, 0.0)), ("stop", 3, (0.0, 0.0), (0.0, 1.0)), ("stop", 3, (0.0, 0.0), (1.0, 0.0))]
+              ("stop", 4, (0.0, 0.0), (1.0, 0.0)), ("stop", 3, (0.0, 0.0), (0.0, 1.0)),
+              ("stop", 3, (0.0, 0.0), (1.0, 0.0))]
     gen = TrajectoryGenerator(load_pretrained_mann())
     phases = []
     for name, seconds, motion, facing in script:

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from adherent_lite.mann.joystick import (TAU_D, TAU_P, TAU_V, bezier_control_points, blend, blending_weights,
-                                         desired_trajectory, facing_angle, quadratic_bezier)
+from adherent_lite.mann.joystick import (TAU_D, TAU_P, TAU_V, bezier_by_arc_length, bezier_control_points, blend,
+                                         blending_weights, desired_trajectory, facing_angle, quadratic_bezier)
 
 
 def test_bezier_points_by_hand():
@@ -98,3 +98,21 @@ def test_bad_input():
         desired_trajectory((1.0, 0.0), (1.0, 0.0), axes=(0.4, 0.0, 0.35))
     with pytest.raises(ValueError, match="tau must be a positive"):
         blend(np.zeros((6, 2)), np.zeros((6, 2)), 0.0)
+
+
+def test_arc_length_sampling_equals_the_plain_computation():
+    """bezier_by_arc_length (cached factors, one coordinate at a time, zero terms left out) gives the
+    numbers of the plain computation on the dense curve, bit for bit."""
+    rng = np.random.default_rng(0)
+    j = np.arange(1, 7) / 6
+    cases = [rng.normal(size=(3, 2)) * 0.3 for _ in range(200)] + [np.tile([0.1, 0.2], (3, 1)), np.zeros((3, 2))]
+    for k, (p0, p1, p2) in enumerate(cases):
+        if k % 2 and k < 200:
+            p0, p1 = np.zeros(2), np.array([p1[0], 0.0])  # the desired path's shape
+        t = np.linspace(0.0, 1.0, 513)
+        dense = quadratic_bezier(p0, p1, p2, t)
+        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(dense, axis=0).T))])
+        plain = quadratic_bezier(p0, p1, p2, np.interp(j * s[-1], s, t))
+        if s[-1] == 0.0:  # a point: the curve's first point, repeated
+            plain = np.repeat(dense[:1], len(j), axis=0)
+        assert np.array_equal(bezier_by_arc_length(p0, p1, p2, j), plain)

@@ -59,20 +59,21 @@ frames already has the base shuffling (0.18 m/s over 1/6 s). In a longer script 
 steering, sideways, backwards, slowly, with stops) it fired once while moving: one frame of a
 commanded steering walk at 0.13 m/s (‖Δy‖ 0.042); z-scored never.
 
-**Cost of a step** (thesis §5.5.1: ~3 ms per prediction on a 9th-gen i7; goal here ≤ 0.5 ms on one
-core; ``benchmarks/bench_mann.py``). The step gives the same numbers, bit for bit, as the loop
-written plainly (kept in ``tests/test_mann_generator.py``), with less work around the network:
-the joystick is processed only when its reading changes (a held stick costs a tuple comparison);
+**Cost of a step** (goal ≤ 0.5 ms on one core; ``benchmarks/bench_mann.py``). The step gives the
+same numbers, bit for bit, as the loop written plainly (kept in ``tests/test_mann_generator.py``),
+with less work around the network: the joystick is processed only when its reading changes (a
+held stick costs a tuple comparison);
 the generated past lives in one (52, 6) array whose rows move up in place, and its P, D, V blocks
 are rotated into L with one product; Ψ blends all blocks at once; one forward-kinematics pass per
 frame gives the sole vertices, the chest (facing direction) and the head; the network runs through
 :class:`~adherent_lite.mann.model.SamplePredictor`. Measured in one run, the old and the new step
-taking turns on a 2-core machine shared with two or three other jobs: upright model, stick moving
-at every frame 1.18 → 0.86 ms, held 0.87 → 0.64 ms; crouching model 1.26 → 0.85 ms and
-0.96 → 0.62 ms. The network is 0.3–0.4 ms of it, of which ~0.25 ms are its three expert matrix
-products alone (6 MB of float32 weights read per step: memory-bound); without the network a step
-costs ~0.1 ms with the stick held and ~0.2 ms with it moving (the desired path's 513-point arc
-length).
+taking turns of 25 steps on a 2-core machine shared with two or three other jobs (so: noisy, and
+slower than an idle core): upright model, stick moving at every frame 1.00 → 0.68 ms, held
+0.75 → 0.54 ms; crouching model 1.09 → 0.70 ms and 0.89 → 0.55 ms. The network is 0.3–0.37 ms of
+it, of which ~0.25 ms are its three expert matrix products alone (6 MB of float32 weights read per
+step: memory-bound, and they flush the caches the rest of the step then reloads); without the
+network a step costs ~0.1 ms with the stick held and ~0.2 ms with it moving (the desired path's
+513-point arc length). Thesis §5.5.1 reports ~3 ms per prediction on a 9th-gen i7.
 
 The robot starts standing at the origin facing +x (the base yaw is chosen so that the facing
 direction, which the torso posture also affects, is exactly +x), with the past window at rest and
@@ -107,10 +108,10 @@ from adherent_lite.retarget.trajectory import RetargetedTrajectory
 STOP_THRESHOLD = 0.05
 BASE_UPRIGHT = np.diag([-1.0, -1.0, 1.0])  # root_link's frontal −x along world +x, z up
 PAST = WINDOW_OFFSETS[:CURRENT + 1]          # frame offsets −50 … 0
-_LAST_ROW = np.zeros((4, 4))
-_LAST_ROW[3, 3] = 1.0
 N_HISTORY = -PAST[0] + 2                     # frames −51 … 0 kept (the oldest for a central difference)
 N_FUTURE = N_POINTS - CURRENT - 1            # r = 6
+_POSE_TEMPLATE = np.zeros((4, 4))            # a homogeneous transform's last row, to fill in
+_POSE_TEMPLATE[3, 3] = 1.0
 
 
 @dataclass(frozen=True)
@@ -225,7 +226,7 @@ class TrajectoryGenerator:
         self._facing_now = self._facing(R, s0)
         head = self._head_position(R, position)
         # the generated past, frames −51 … 0, one row each: ground position, facing direction, head h
-        # (updated in place: the rows move up one at each step)
+        # (kept up to date for a head-block model only); updated in place, the rows move up one a step
         self._history = np.zeros((N_HISTORY, 6))
         self._history[:, 2:4] = self._facing_now
         self._history[:, 4:6] = self._head_feature(R, position, head)
@@ -312,8 +313,9 @@ class TrajectoryGenerator:
         Q = np.empty((3 * (CURRENT + 1), 2))
         np.subtract(past[:, :2], xy[-1], out=Q[:CURRENT + 1])
         Q[CURRENT + 1:2 * CURRENT + 2] = past[:, 2:4]
-        np.subtract(xy[self._k_next], xy[self._k_prev], out=Q[2 * CURRENT + 2:-1])  # central differences, as the features
-        np.subtract(xy[-1], xy[-2], out=Q[-1])                                    # the newest frame: backward
+        # central differences, as the features; the newest frame: backward
+        np.subtract(xy[self._k_next], xy[self._k_prev], out=Q[2 * CURRENT + 2:-1])
+        np.subtract(xy[-1], xy[-2], out=Q[-1])
         Q = Q @ R
         Q[2 * CURRENT + 2:-1] /= 2 * self._dt
         Q[-1] /= self._dt
@@ -328,10 +330,8 @@ class TrajectoryGenerator:
         window[:, :, CURRENT + 1:] = B.transpose(0, 2, 1)
         if layout.head:  # Eq. (6.3.1): the generated past h, the future blended with the button
             window[0, :, :CURRENT + 1] = past[:, 4:6].T
-        path = np.empty((N_FUTURE + 1, 2))
-        path[0], path[1:] = Q[CURRENT], B[-3]
-        step = np.diff(path, axis=0)
-        x[layout.x["l"]] = np.sqrt((step * step).sum(1)).sum()
+        step = np.diff(window[-3, :, CURRENT:], axis=1)  # l: the blended path from the current point on
+        x[layout.x["l"]] = np.sqrt((step * step).sum(0)).sum()
         x[layout.x["s_prev"]], x[layout.x["s_dot_prev"]] = self._joints
         return x, B
 
@@ -381,12 +381,14 @@ class TrajectoryGenerator:
 
     def _record(self, t, R, position, s, s_dot, theta, stopped, future, motion, facing, head, crouch,
                 reading=None) -> GeneratorState:
-        H = _LAST_ROW.copy()
+        H = _POSE_TEMPLATE.copy()
         H[:3, :3], H[:3, 3] = R, position
         state = GeneratorState(float(t), H, s, s_dot, self._base.foot, self._base.vertex, self._base.contact.copy(),
                                theta, self._facing_now.copy(), bool(stopped), future, head, bool(crouch))
         self._frames.append(state)
-        self._inputs.append(reading[:2] if reading is not None else (tuple(map(float, motion)), tuple(map(float, facing))))
+        if reading is None:
+            reading = (tuple(map(float, motion)), tuple(map(float, facing)))
+        self._inputs.append(reading[:2])
         return state
 
     @property

@@ -119,8 +119,7 @@ def bezier_by_arc_length(p0, p1, p2, fractions, n_dense: int = 513) -> np.ndarra
     t, a, b, c = _dense_curve(int(n_dense))
     # quadratic_bezier(p0, p1, p2, t) one coordinate at a time (contiguous arrays: faster than
     # broadcasting (n, 1) against (2,), and the same operations on every element)
-    x = a * p0[0] + b * p1[0] + c * p2[0]
-    y = a * p0[1] + b * p1[1] + c * p2[1]
+    x, y = _combine((a, b, c), p0[0], p1[0], p2[0]), _combine((a, b, c), p0[1], p1[1], p2[1])
     s = np.empty(t.size)
     s[0] = 0.0
     np.cumsum(np.hypot(np.diff(x), np.diff(y)), out=s[1:])
@@ -128,8 +127,19 @@ def bezier_by_arc_length(p0, p1, p2, fractions, n_dense: int = 513) -> np.ndarra
         return np.repeat([[x[0], y[0]]], len(fractions), axis=0)
     t = np.interp(np.asarray(fractions, dtype=float) * s[-1], s, t)
     u = 1 - t  # quadratic_bezier at the arc-length parameters, again one coordinate at a time
-    a, b, c = u ** 2, 2 * u * t, t ** 2
-    return np.column_stack([a * p0[0] + b * p1[0] + c * p2[0], a * p0[1] + b * p1[1] + c * p2[1]])
+    factors = (u ** 2, 2 * u * t, t ** 2)
+    return np.column_stack([_combine(factors, p0[0], p1[0], p2[0]), _combine(factors, p0[1], p1[1], p2[1])])
+
+
+def _combine(factors, *coordinates) -> np.ndarray:
+    """Σ factor·coordinate, summed left to right as :func:`quadratic_bezier` does, leaving out the
+    terms of zero coordinates (the desired path starts at 0 with its control point on the x axis):
+    they only add exact zeros."""
+    out = None
+    for f, q in zip(factors, coordinates):
+        if q != 0.0:
+            out = f * q if out is None else out + f * q
+    return np.zeros(factors[0].shape) if out is None else out
 
 
 def check_axes(axes) -> tuple[float, float, float]:
@@ -176,7 +186,7 @@ def facing_angle(motion_direction, facing_direction) -> float:
 
 def _facing_angle(m: np.ndarray, f: np.ndarray) -> float:
     """:func:`facing_angle` of a checked motion direction and a checked facing direction."""
-    if not np.any(m) or not np.any(f):
+    if (m[0] == 0.0 and m[1] == 0.0) or (f[0] == 0.0 and f[1] == 0.0):
         return 0.0
     limit = MAX_FACING_FORWARD if m[0] >= abs(m[1]) else MAX_FACING_OTHER
     return float(min(max(math.atan2(f[1], f[0]), -limit), limit))
@@ -193,7 +203,7 @@ def desired_trajectory(motion_direction, facing_direction, n_points: int = N_FUT
     angle = _facing_angle(m, as_array(facing_direction, (2,), "facing_direction"))
     j = np.arange(1, n_points + 1) / n_points
     axes = check_axes(axes)
-    stop = not np.any(m)
+    stop = bool(m[0] == 0.0 and m[1] == 0.0)
     control = (np.zeros(2),) * 3 if stop else _control_points(m, axes)
     positions = bezier_by_arc_length(*control, j)
     angles = angle * j
