@@ -28,7 +28,7 @@ CHAPTERS = (
     Chapter("07_mocap_and_retargeting.ipynb", "§5.2–5.3", "Mocap and whole-body geometric retargeting", "mocap, retarget"),
     Chapter("08_mann.ipynb", "§5.4–5.5", "Mode-Adaptive Neural Networks as a trajectory generator", "mann"),
     Chapter("09_adherent_walking.ipynb", "§6.2–6.4", "ADHERENT: learned footsteps and postural in a DCM + QP walking controller", "control, mann"),
-    Chapter("10_crouching.ipynb", "§6.3", "Crouching with the ADHERENT controller", "control, mann"),
+    Chapter("10_crouching.ipynb", "§6.3, §6.4.5", "Crouching: head features, the crouch button, crouched walking", "mann, walking"),
     Chapter("A1_texture_classification.ipynb", "App. A", "Tactile texture classification with a small CNN", "texture"),
 )
 
