@@ -204,3 +204,50 @@ def test_generated_head_means_match_compare_head_on_the_selected_frames():
         generated_head(upright)
     with pytest.raises(TypeError, match="RetargetedTrajectory"):
         generated_head(gen)
+
+
+def test_release_stores_the_button_targets_the_tables_and_the_k_comparison(tmp_path, monkeypatch):
+    import adherent_lite.mann.evaluation as evaluation
+    from adherent_lite.mann.model import load_mann
+    from adherent_lite.mann.release import release_crouching
+    from adherent_lite.mann.train import train_mann
+
+    rng = np.random.default_rng(0)
+    for k in (2, 3):
+        X = rng.normal(size=(64, HEAD_LAYOUT.input_size))
+        Y = rng.normal(size=(64, HEAD_LAYOUT.output_size))
+        model = train_mann(X, Y, epochs=1, n_experts=k, hidden=(8, 8), gating_hidden=(4, 4), progress=False)
+        (tmp_path / f"k{k}").mkdir()
+        model.save(tmp_path / f"k{k}" / "mann.pt", metadata=model.metadata)
+
+    class Dataset:  # the two methods release_crouching reads
+        def head_targets(self):
+            return {"upright": np.array([-0.02, 0.86]), "difference": np.array([-0.12, -0.15])}
+
+        def minutes_table(self):
+            return [{"source": "synthetic", "category": "forward", "crouched": True, "minutes": 3.8}]
+
+    seen = []
+
+    def report(model):  # untrained models do not walk: crouch_report's numbers are the notebook's job
+        seen.append((model.n_experts, model.metadata["head_targets"]))
+        return {"directions": {"forward": {"travelled_m": 1.0 * model.n_experts}, "forward_crouched": {}},
+                "table_6_4": {"difference": (0.1, 0.1)}}
+
+    monkeypatch.setattr(evaluation, "crouch_report", report)
+    meta = release_crouching(tmp_path / "k2", tmp_path / "out.pt", [tmp_path / "k3"], dataset=Dataset())
+    assert [k for k, _ in seen] == [2, 3] and seen[0][1] == meta["head_targets"]  # reports see the button targets
+    assert meta["k_comparison"]["3"]["directions"]["forward"]["travelled_m"] == 3.0
+    saved = load_mann(tmp_path / "out.pt")
+    assert saved.n_experts == 2  # (metadata compared key by key: the loss history holds NaN, no validation set)
+    for key in ("head_targets", "joystick_axes", "minutes_table", "k_comparison"):
+        assert saved.metadata[key] == meta[key]
+    assert np.allclose(HeadTargets(**meta["head_targets"]).crouched, [-0.14, 0.71])
+    assert set(meta["k_comparison"]) == {"2", "3"} and meta["minutes_table"][0]["minutes"] == 3.8
+    assert set(meta["k_comparison"]["3"]["directions"]) >= {"forward", "forward_crouched"}
+    with pytest.raises(ValueError, match="a crouching one has 161"):
+        upright = train_mann(rng.normal(size=(16, 137)), rng.normal(size=(16, 101)), epochs=1, hidden=(8, 8),
+                             gating_hidden=(4, 4), progress=False)
+        (tmp_path / "up").mkdir()
+        upright.save(tmp_path / "up" / "mann.pt", metadata=upright.metadata)
+        release_crouching(tmp_path / "up", tmp_path / "bad.pt", dataset=Dataset())
