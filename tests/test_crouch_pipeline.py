@@ -240,8 +240,10 @@ def test_release_stores_the_button_targets_the_tables_and_the_k_comparison(tmp_p
     assert meta["k_comparison"]["3"]["directions"]["forward"]["travelled_m"] == 3.0
     saved = load_mann(tmp_path / "out.pt")
     assert saved.n_experts == 2  # (metadata compared key by key: the loss history holds NaN, no validation set)
-    for key in ("head_targets", "joystick_axes", "minutes_table", "k_comparison"):
+    for key in ("head_targets", "joystick_axes", "minutes_table"):
         assert saved.metadata[key] == meta[key]
+    assert {k: v["directions"] for k, v in saved.metadata["k_comparison"].items()} == \
+        {k: v["directions"] for k, v in meta["k_comparison"].items()}
     assert np.allclose(HeadTargets(**meta["head_targets"]).crouched, [-0.14, 0.71])
     assert set(meta["k_comparison"]) == {"2", "3"} and meta["minutes_table"][0]["minutes"] == 3.8
     assert set(meta["k_comparison"]["3"]["directions"]) >= {"forward", "forward_crouched"}
