@@ -146,3 +146,20 @@ def test_daqp_solves_a_qp_whose_hessian_has_no_base_cost(setup):
     x = qp.solve(*targets)[qp.columns]
     status, x_ref = oracle(*qp.build(*targets))
     assert status == "optimal" and np.abs(x - x_ref).max() < 1e-4
+
+
+def test_torso_off_equals_zero_torso_weight(setup):
+    """Thesis §6.3.2: crouching switches the torso roll/pitch task off."""
+    from dataclasses import replace
+
+    robot, kin, s0, H = setup
+    qp = make_qp(setup)
+    args = ([FootTarget(kin.frame_pose(f)) for f in ("l_sole", "r_sole")], kin.com(), np.zeros(3), s0, np.zeros(32))
+    off = qp.build(*args, torso=False)
+    oracle = make_qp(setup, gains=replace(QPGains(), torso_weight=0.0)).build(*args)
+    for a, b in zip(off, oracle):
+        assert np.allclose(a, b)
+    assert not np.allclose(off[0], qp.build(*args)[0])
+    with pytest.raises(TypeError, match="torso must be True or False"):
+        qp.build(*args, torso=1)
+

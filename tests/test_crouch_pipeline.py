@@ -103,38 +103,6 @@ def test_joystick_script_crouch_field():
         JoystickScript([(0.0, (0, 0), (1, 0), True, 1)])
 
 
-def test_qp_without_the_torso_task_equals_zero_torso_weight():
-    from dataclasses import replace
-
-    from adherent_lite.control.wholebody_qp import FootTarget, QPGains, WholeBodyQP
-    from adherent_lite.kinematics import Kinematics
-    from adherent_lite.robots import icub
-    from adherent_lite.sim.posture import postural_configuration
-    from adherent_lite.walking.controller import CHEST_UP
-
-    robot = icub()
-    kin = Kinematics.from_robot(robot)
-    s0 = postural_configuration(robot)
-    H = np.eye(4)
-    H[:3, :3] = np.diag([-1.0, -1.0, 1.0])
-    H[2, 3] = 0.6
-    kin.update(H, s0)
-    args = ([FootTarget(kin.frame_pose(f)) for f in ("l_sole", "r_sole")], kin.com(), np.zeros(3), s0, np.zeros(32))
-
-    def qp(gains=QPGains()):
-        return WholeBodyQP(kin, robot.joint_indices("controlled"), 0.01, robot.lower_limits, robot.upper_limits,
-                           torso_up=CHEST_UP, gains=gains)
-
-    off = qp().build(*args, torso=False)
-    oracle = qp(replace(QPGains(), torso_weight=0.0)).build(*args)
-    on = qp().build(*args)
-    for a, b in zip(off, oracle):
-        assert np.allclose(a, b)
-    assert not np.allclose(off[0], on[0])
-    with pytest.raises(TypeError, match="torso must be True or False"):
-        qp().build(*args, torso=1)
-
-
 def test_controller_height_offset_and_lowering():
     from adherent_lite.control import straight_walk
     from adherent_lite.kinematics import Kinematics
