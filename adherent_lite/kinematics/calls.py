@@ -11,7 +11,7 @@ from typing import Sequence
 
 import numpy as np
 
-from adherent_lite import multibody
+from adherent_lite import floating_base
 from adherent_lite.kinematics.state import Kinematics
 
 
@@ -49,7 +49,7 @@ class PinocchioKinematics:
 
     def jacobian(self, H_base, s, frame: str, representation: str = "mixed") -> np.ndarray:
         """(6, 6 + n) frame Jacobian (Eqs. 1.2.22-1.2.24); :meth:`Kinematics.jacobian`."""
-        multibody.check_system_representation(representation)
+        floating_base.check_system_representation(representation)
         self.kinematics.frame_index(frame)
         return self.kinematics.update(H_base, s).jacobian(frame, representation)
 
@@ -59,22 +59,22 @@ class PinocchioKinematics:
 
     def centroidal_momentum_matrix(self, H_base, s, representation: str = "mixed") -> np.ndarray:
         """(6, 6 + n) J_CMM (Eq. 1.2.34); :meth:`Kinematics.centroidal_momentum_matrix`."""
-        multibody.check_system_representation(representation)
+        floating_base.check_system_representation(representation)
         return self.kinematics.update(H_base, s).centroidal_momentum_matrix(representation)
 
     def centroidal_dynamics(self, H_base, s, contact_frames: Sequence[str], wrenches,
                             representation: str = "mixed") -> np.ndarray:
         """ᴳ̄ḣ (Eq. 1.2.36); :meth:`Kinematics.centroidal_dynamics`."""
-        multibody.check_system_representation(representation)
-        multibody.check_wrenches(contact_frames, wrenches)
+        floating_base.check_system_representation(representation)
+        floating_base.check_wrenches(contact_frames, wrenches)
         return self.kinematics.update(H_base, s).centroidal_dynamics(contact_frames, wrenches, representation)
 
     def mass_matrix(self, H_base, s, representation: str = "mixed") -> np.ndarray:
         """M(q) of Eq. (1.2.25); :meth:`Kinematics.mass_matrix`."""
-        multibody.check_system_representation(representation)
+        floating_base.check_system_representation(representation)
         return self.kinematics.update(H_base, s).mass_matrix(representation)
 
     def bias_forces(self, H_base, s, nu, representation: str = "mixed") -> np.ndarray:
         """C(q, ν)ν + G(q) of Eq. (1.2.25) for ν in ``representation``; :meth:`Kinematics.bias_forces`."""
-        representation = multibody.check_system_representation(representation)
+        representation = floating_base.check_system_representation(representation)
         return self.kinematics.update(H_base, s, nu, representation).bias_forces(representation)

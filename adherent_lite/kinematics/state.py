@@ -12,7 +12,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from adherent_lite import checks, multibody, rigid
+from adherent_lite import checks, floating_base, multibody, rigid
 
 _FAST_ROTATION_TOL2 = (rigid.ROTATION_TOL / 4) ** 2
 _LAST_ROW = [0.0, 0.0, 0.0, 1.0]
@@ -47,7 +47,7 @@ def pinocchio_velocity(H_base, nu) -> np.ndarray:
     nu = checks.as_array(nu, np.shape(nu), "nu")
     if nu.ndim != 1 or nu.size < 6:
         raise ValueError(f"nu must be a 1-D system velocity of size 6 + n; got shape {nu.shape}")
-    return np.concatenate([multibody.base_velocity_map(H_base) @ nu[:6], nu[6:]])
+    return np.concatenate([floating_base.base_velocity_map(H_base) @ nu[:6], nu[6:]])
 
 
 class _FrameList(NamedTuple):
@@ -116,17 +116,17 @@ class Kinematics:
         H_base, quaternion = self._pose(H_base)
         s = self._vector(s, (self.n_joints,), "s")
         if nu is not None:
-            representation = multibody.check_system_representation(representation)
+            representation = floating_base.check_system_representation(representation)
             nu = self._vector(nu, (6 + self.n_joints,), "nu")
             if representation == "left":  # ν = T⁻¹ ᴮν, T⁻¹ = blockdiag(R, R, I)
-                nu = np.concatenate([multibody.base_velocity_map(H_base).T @ nu[:6], nu[6:]])
+                nu = np.concatenate([floating_base.base_velocity_map(H_base).T @ nu[:6], nu[6:]])
         q = self._q
         q[:3] = H_base[:3, 3]
         q[3:7] = quaternion
         q[7:] = s
         self._pin.computeJointJacobians(self.model, self.data, q)  # also forward kinematics (oMi)
         self.H_base, self.s, self.nu = H_base, s, nu
-        self._T = multibody.base_velocity_map(H_base)  # ᴮν_base = T ν_base
+        self._T = floating_base.base_velocity_map(H_base)  # ᴮν_base = T ν_base
         self._invalidate()
         return self
 
@@ -177,7 +177,7 @@ class Kinematics:
         self._drift_ready = False
 
     def _mixed(self, J: np.ndarray) -> np.ndarray:
-        """J T in place for a fresh J acting on ᴮν (``multibody.base_to_representation``, cached T)."""
+        """J T in place for a fresh J acting on ᴮν (``floating_base.base_to_representation``, cached T)."""
         J[..., :6] = J[..., :6] @ self._T
         return J
 
@@ -189,7 +189,7 @@ class Kinematics:
 
     def frame_index(self, frame: str) -> int:
         """Index of ``frame`` in ``frame_names`` (ValueError with close matches for an unknown name)."""
-        return multibody.lookup(frame, self._frame_index, "frame")
+        return floating_base.lookup(frame, self._frame_index, "frame")
 
     # ---- frames ----------------------------------------------------------------------------
     def frame_pose(self, frame: str) -> np.ndarray:
@@ -229,7 +229,7 @@ class Kinematics:
         "mixed": ^{F[I]}J^{B[I]} maps ν to [ᴵȯ_F; ᴵω_{I,F}]; "left": ᶠJ maps ᴮν to ᶠv_{I,F}.
         Peer: ``pin.getFrameJacobian`` with ``LOCAL_WORLD_ALIGNED`` (times T) or ``LOCAL``.
         """
-        representation = multibody.check_system_representation(representation)
+        representation = floating_base.check_system_representation(representation)
         f = self.frame_index(frame)
         self._require()
         fid = self._frame_ids[f]
@@ -261,7 +261,7 @@ class Kinematics:
     def centroidal_momentum_matrix(self, representation: str = "mixed") -> np.ndarray:
         """(6, 6 + n) J_CMM with ᴳ̄h = J_CMM ν (Eq. 1.2.34; erratum 1.2.34c: 6×(6+n)), cached.
         Peer: ``pin.computeCentroidalMap`` (which acts on ᴮν)."""
-        representation = multibody.check_system_representation(representation)
+        representation = floating_base.check_system_representation(representation)
         self._require()
         if self._cmm is None:
             A = np.array(self._pin.computeCentroidalMap(self.model, self.data, self._q))
@@ -293,10 +293,10 @@ class Kinematics:
 
     def centroidal_dynamics(self, contact_frames: Sequence[str], wrenches, representation: str = "mixed") -> np.ndarray:
         """ᴳ̄ḣ = Σ_k ᴳ̄X^{C_k} f_k + m ḡ (Eq. 1.2.36), as :meth:`KinematicTree.centroidal_dynamics`."""
-        representation = multibody.check_system_representation(representation)
-        contact_frames, wrenches = multibody.check_wrenches(contact_frames, wrenches)
+        representation = floating_base.check_system_representation(representation)
+        contact_frames, wrenches = floating_base.check_wrenches(contact_frames, wrenches)
         H_contacts = self.frame_poses(contact_frames)
-        return multibody.centroidal_rate(H_contacts, self.com(), wrenches, self.mass, self.gravity, representation)
+        return floating_base.centroidal_rate(H_contacts, self.com(), wrenches, self.mass, self.gravity, representation)
 
     # ---- dynamics (Eq. 1.2.25) -------------------------------------------------------------
     def mass_matrix(self, representation: str = "mixed") -> np.ndarray:
@@ -305,7 +305,7 @@ class Kinematics:
         "left" is ``pin.crba``; "mixed" is Tᵀ M_left T (the kinetic energy ½ νᵀ M ν is the same).
         In both M[:3, :3] = m I₃; in mixed M[:3, 3:6] = −m (x_CoM − ᴵp_B)^∧ (world axes).
         """
-        representation = multibody.check_system_representation(representation)
+        representation = floating_base.check_system_representation(representation)
         self._require()
         if self._mass_matrix is None:
             M = np.array(self._pin.crba(self.model, self._dynamics_data, self._q))
@@ -320,7 +320,7 @@ class Kinematics:
         "left": ``pin.nonLinearEffects``. "mixed": with ᴮν = T ν, M ν̇ + h = Tᵀ(M_l (T ν̇ + Ṫ ν) + h_l), so
         h = Tᵀ ``pin.rnea``(q, ᴮν, Ṫ ν) where Ṫ ν = [−ᴵR_Bᵀ(ᴵω_B × ᴵṗ_B); 0; 0].
         """
-        representation = multibody.check_system_representation(representation)
+        representation = floating_base.check_system_representation(representation)
         self._require(velocity=True)
         v, T_dot_nu = self._left_velocity()
         if representation == "left":
