@@ -257,6 +257,7 @@ def build_dataset(seed: int = 0, scale: float = 1.0, *, crouching: bool = False,
     from tqdm import tqdm
 
     from adherent_lite.budget import cache_dir
+    from adherent_lite.mocap.synth import VERSION as SYNTH_VERSION
     from adherent_lite.robots import icub
 
     seed = as_count(seed, "seed", minimum=0)
@@ -265,8 +266,8 @@ def build_dataset(seed: int = 0, scale: float = 1.0, *, crouching: bool = False,
     scale = as_positive(scale, "scale")
     block_seconds = as_real(block_seconds, "block_seconds", low=10.0)
     test_fraction = as_real(test_fraction, "test_fraction", low=0.0, high=0.5)
-    tag = (f"dataset{'_crouching' if crouching else ''}_seed{seed}_scale{scale:g}{'' if real else '_synthetic'}"
-           f"_b{block_seconds:g}_t{test_fraction:g}")
+    tag = (f"dataset{'_crouching' if crouching else ''}_synth{SYNTH_VERSION}_seed{seed}_scale{scale:g}"
+           f"{'' if real else '_synthetic'}_b{block_seconds:g}_t{test_fraction:g}")
     path = cache_dir("mann", f"{tag}.npz")
     if cache and not rebuild and path.is_file():
         try:

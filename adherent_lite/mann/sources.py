@@ -44,7 +44,7 @@ def dataset_motions(seed: int, scale: float, real_clips=(), crouching: bool = Fa
     then ``real_clips``, (file stem in ``data/mocap/cmu``, category, split) triples."""
     from adherent_lite.budget import data_path
     from adherent_lite.mocap.clips import read_mocap_clip
-    from adherent_lite.mocap.synth import dataset_plan, generate_clip
+    from adherent_lite.mocap.synth import VERSION, dataset_plan, generate_clip
 
     def synthetic(kind, seconds, crouched):
         clip = generate_clip(kind, seconds, seed=seed, crouched=crouched)
@@ -57,7 +57,7 @@ def dataset_motions(seed: int, scale: float, real_clips=(), crouching: bool = Fa
 
     out = []
     for kind, crouched, seconds in dataset_plan(scale, crouching=crouching):
-        name = f"synthetic_{'crouch_' if crouched else ''}{kind}_seed{seed}_{seconds:.0f}s"
+        name = f"synthetic_v{VERSION}_{'crouch_' if crouched else ''}{kind}_seed{seed}_{seconds:.0f}s"
         out.append(MotionSource(name, "synthetic", kind, crouched, None,
                                 lambda k=kind, s=seconds, c=crouched: synthetic(k, s, c)))
     for stem, category, split in real_clips:

@@ -45,10 +45,11 @@ literature) or its reason. Everything is deterministic for a seed.
 """
 
 from adherent_lite.mocap.synth.commands import FPS, KINDS, Commands, joystick_commands
-from adherent_lite.mocap.synth.dataset import (TABLE_5_1_MINUTES, TABLE_6_1_MINUTES, dataset_plan, dataset_summary,
-                                               default_dataset_dir, generate_clip, generate_dataset, synth_mocap_main)
+from adherent_lite.mocap.synth.dataset import (TABLE_5_1_MINUTES, TABLE_6_1_MINUTES, VERSION, dataset_plan,
+                                               dataset_summary, default_dataset_dir, generate_clip, generate_dataset,
+                                               synth_mocap_main)
 from adherent_lite.mocap.synth.pose import SynthClip, synthesize
 
 __all__ = ["FPS", "KINDS", "TABLE_5_1_MINUTES", "TABLE_6_1_MINUTES", "Commands", "joystick_commands", "SynthClip",
            "synthesize", "generate_clip", "dataset_plan", "default_dataset_dir", "generate_dataset", "dataset_summary",
-           "synth_mocap_main"]
+           "synth_mocap_main", "VERSION"]

@@ -51,12 +51,16 @@ WANDER_SIDEWAYS = 0.4
 
 SEGMENT_DURATION = (2.5, 5.0)
 """Duration range of a walking segment, s: at least two or three gait cycles at one command."""
-STOP_DURATION = (1.5, 3.0)
-"""Duration range of a stop, s: long enough for the weight to settle on both feet (0.3 s) and be seen standing."""
+STOP_DURATION = (3.0, 6.0)
+"""Duration range of a commanded stop, s. The filtered command takes about a second to decay, so
+the subject then stands still for 2–5 s: long enough that the 2 s feature window of the MANN
+(1 s past, 1 s future, thesis §5.4.1) sees standing from end to end. With 1.5–3 s stops (the first
+choice) fewer than 0.01 % of the training windows were still, and the network never learned to
+stand (it kept stepping when told to stop)."""
 STOP_PROBABILITY = 0.35
 """Chance that a segment after a walking one is a stop: chosen with :data:`SEGMENT_DURATION` so that
 the stop rate is near that of Table 5.1 (see the module docstring for the measured rates)."""
-STAND_START, STAND_END = 1.0, 1.5
+STAND_START, STAND_END = 3.0, 3.0
 """Seconds of standing still at the start and at the end of every clip (each thesis sequence
 starts and ends standing, Fig. 5.10)."""
 

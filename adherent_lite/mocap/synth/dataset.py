@@ -40,6 +40,13 @@ def generate_clip(kind: str = "mixed", duration: float = 20.0, seed: int = 0, cr
     return synthesize(commands, rng, height=height, kind=kind, crouched=crouched, seed=seed)
 
 
+VERSION = 2
+"""Version of the clips a seed makes: raised whenever a change to the generator changes them (2:
+longer stops, so that the MANN sees standing still). Caches built from the clips (the synthetic
+BVH directory, the retargeted trajectories and the MANN feature files) carry it in their names, so
+that a new version never reads an old cache."""
+
+
 def dataset_plan(scale: float = 1.0, crouching: bool = True) -> list[tuple[str, bool, float]]:
     """(kind, crouched, seconds) of each clip of the dataset: Table 5.1 (and 6.1) durations × ``scale``."""
     scale = as_positive(scale, "scale")
@@ -53,7 +60,7 @@ def default_dataset_dir(seed: int = 0) -> Path:
     """Where ``adherent-lite synth-mocap`` writes the dataset by default (a cache directory)."""
     from adherent_lite.budget import cache_dir
 
-    return cache_dir("mocap", f"synthetic_seed{int(seed)}")
+    return cache_dir("mocap", f"synthetic_v{VERSION}_seed{int(seed)}")
 
 
 def generate_dataset(out_dir: str | os.PathLike | None = None, seed: int = 0, scale: float = 1.0,
@@ -94,7 +101,7 @@ def synth_mocap_main(argv=None) -> int:
     """``adherent-lite synth-mocap``: write the synthetic dataset (BVH at 60 Hz) and print its table."""
     parser = argparse.ArgumentParser(prog="adherent-lite synth-mocap", description=synth_mocap_main.__doc__)
     parser.add_argument("--out", default=None, help="output folder (default: the cache directory "
-                                                    "~/.cache/adherent_lite/mocap/synthetic_seed<SEED>)")
+                                                    "~/.cache/adherent_lite/mocap/synthetic_v<VERSION>_seed<SEED>)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--scale", type=float, default=1.0,
                         help="fraction of the thesis durations of Tables 5.1/6.1 (default 1.0, ~85 min)")
