@@ -63,12 +63,15 @@ ROLL_SIGMA = 0.04
 """Light smoothing of the pelvis roll (and of the thorax's compensation of it)."""
 PELVIS_PITCH = (0.03, 0.20)
 """Forward pelvis tilt upright, and its increase at full crouch (chosen by eye)."""
-CROUCH_HIPS_BACK = 0.15
+CROUCH_HIPS_BACK = 0.25
 """How far the pelvis sits back behind the support point at full crouch, m at scale 1: people crouch
 by folding at the hips with the hips behind the feet and the trunk leaning forward over them, so
 the thighs tilt more than the shanks (whose forward tilt the ankle's dorsiflexion limits). Chosen
 with :data:`CROUCH_DROP` and :data:`THORAX_LEAN` to match the retargeted head of thesis Table 6.4
-(``mann.head``; the numbers are at :data:`CROUCH_DROP`)."""
+(``mann.head``; the numbers are at :data:`CROUCH_DROP`), and large enough to keep iCub's ankle
+off its −35° pitch limit in most crouched frames. Measured on a 30 s crouched forward clip, seed 0,
+retargeted onto iCub v2.7: the ankle sits at the limit in 37 % of the crouched frames (59 % at the
+first choice, 0.15 m), head difference 0.108 m forward and 0.158 m lower (0.108, 0.147 at 0.15 m)."""
 
 # --- pelvis height -----------------------------------------------------------------------------------
 KNEE_SOFTENING = (0.002, 0.006)
@@ -83,9 +86,9 @@ crouched walk, not a squat). Chosen with :data:`CROUCH_HIPS_BACK` and the crouch
 :data:`THORAX_LEAN` so that, retargeted onto iCub v2.7, the head of crouched walking is as much
 lower and further forward than upright as in thesis Table 6.4 (0.150 m and 0.115 m). Measured on a
 30 s crouched forward clip, seed 0, crouch level 0.78 on average (:func:`adherent_lite.mann.head.head_statistics`):
-0.150 m and 0.117 m; before this tuning (drop 0.14, no hips back, crouch lean 0.40, pelvis tilt
-0.25) 0.058 m and 0.024 m. On the robot part of the drop is lost to the ankle pitch limit (−35°),
-which the crouched stance reaches in about 40 % of its frames."""
+0.158 m lower and 0.108 m forward (clips of :data:`~adherent_lite.mocap.synth.dataset.VERSION` 2); before this tuning (drop 0.14, no hips back, crouch lean 0.40, pelvis tilt
+0.25) 0.058 m and 0.024 m. On the robot part of the drop is lost to the ankle pitch limit (−35°)
+(see :data:`CROUCH_HIPS_BACK` for how often the crouched stance reaches it)."""
 LEG_REACH = 0.997
 """Fraction of the full leg length (thigh + shank) the hip may be from the ankle: keeps the knee just
 off full extension, where the two-link IK is singular (no frame of the tests' clips is clipped)."""
