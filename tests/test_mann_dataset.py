@@ -7,6 +7,7 @@ import pytest
 
 from adherent_lite.mann import dataset as D
 from adherent_lite.mann.features import WINDOW_OFFSETS, build_features
+from adherent_lite.mocap.synth import VERSION as SYNTH_VERSION
 
 SMALL = dict(scale=0.02, block_seconds=10.0, test_fraction=0.3, progress=False)
 REAL = (("cmu_08_01_walk_daz", "forward", "train"), ("cmu_07_01_walk_daz", "forward", "test"))
@@ -44,7 +45,7 @@ def test_every_clip_and_its_mirror_are_there(built):
 
 def test_rows_are_the_features_of_their_frames(built):
     ds = built[0]
-    k = [c.name for c in ds.clips].index("synthetic_mixed_seed0_37s")
+    k = [c.name for c in ds.clips].index(f"synthetic_v{SYNTH_VERSION}_mixed_seed0_37s")
     traj = ds.trajectory(ds.clips[k].name)
     X, Y = build_features(traj)
     rows = ds.clip == k

@@ -212,25 +212,28 @@ class SamplePredictor:
     and the z-scored output (output_size,) float32, for one physical input x (input_size,) float64
     that the caller has checked (finite, right size).
 
-    The same numbers as :meth:`MANN.predict`, bit for bit (tested): the same kernels on the same
-    tensors — each layer's ``F.linear`` (the experts stacked, as :class:`BlendedLinear` does), the
-    expert bias added to the (K, out) outputs, the K-term blend as one batched product, ELU, softmax
-    — and the z-scoring and its inverse as float32 numpy operations, which round exactly as torch's.
-    What it saves is the overhead around them for a one-row batch (about a third of the network's
-    time on one core): the module calls, reshapes of the weights, the input checks, the grad-mode
-    switch (its tensors are detached views, so autograd has nothing to record) and the Python
-    wrapper of ``F.elu`` (its kernel is called directly). The views follow in-place changes of the
-    weights and statistics (``load_weights``, ``set_normalization``) but not replaced parameters, and
-    dropout is never applied.
+    The network of :meth:`MANN.predict` — gating, then per layer every expert's output from one
+    matrix product with the experts stacked (as :class:`BlendedLinear` does), the expert biases
+    added, the K outputs blended with θ (Eq. 5.1.7), ELU — in float32 numpy on views of the model's
+    tensors (so in-place changes of the weights and statistics, ``load_weights`` and
+    ``set_normalization``, carry over; replaced parameters do not). Dropout is never applied.
+    The numbers equal :meth:`MANN.predict`'s to float32 rounding (tested: relative 1e-5), not bit
+    for bit: for a single row numpy's matrix-vector product (BLAS ``sgemv``) sums in another order
+    than torch's kernels. It is why this class exists: on one core, measured in one run
+    (``benchmarks/bench_mann.py``), the three expert products of the thesis-sized network take
+    0.037 + 0.018 + 0.01 ms as ``sgemv`` against 0.13 ms for the 2048 × 512 one alone through
+    ``torch.nn.functional.linear`` or ``torch.mv``, and the whole network 0.19 ms against 0.35 ms
+    through torch's kernels with the module overhead already removed; torch also adds a few
+    microseconds of dispatch to each of the ~25 small operations of one sample.
     """
 
     def __init__(self, model: MANN):
         if not isinstance(model, MANN):
             raise TypeError(f"model must be a MANN; got {type(model).__name__}")
         self.model = model
-        self._gating = [(layer.weight.detach(), layer.bias.detach()) for layer in model.gating]
-        self._layers = [(layer.weight.detach().reshape(layer.n_experts * layer.out_features, layer.in_features),
-                         layer.bias.detach(), layer.n_experts, layer.out_features) for layer in model.layers]
+        self._gating = [(layer.weight.detach().numpy(), layer.bias.detach().numpy()) for layer in model.gating]
+        self._layers = [(layer.weight.detach().numpy().reshape(layer.n_experts * layer.out_features, layer.in_features),
+                         layer.bias.detach().numpy(), layer.n_experts, layer.out_features) for layer in model.layers]
         self._x_mean, self._x_std, self._y_mean, self._y_std = (
             getattr(model, name).detach().numpy() for name in ("x_mean", "x_std", "y_mean", "y_std"))
         indices = model.config["gating_indices"]
@@ -238,26 +241,25 @@ class SamplePredictor:
 
     def __call__(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         xn = (x.astype(np.float32) - self._x_mean) / self._x_std  # normalize_x
-        h = x_t = torch.from_numpy(xn[None])
-        if self._gating_index is not None:
-            h = torch.from_numpy(xn[None, self._gating_index])
+        h = xn if self._gating_index is None else xn[self._gating_index]
         last = len(self._gating) - 1
         for i, (weight, bias) in enumerate(self._gating):  # MANN.gate
-            h = F.linear(h, weight, bias)
+            h = weight @ h + bias
             if i < last:
                 h = _elu(h)
-        theta = torch.softmax(h, dim=1)
-        blend = theta.unsqueeze(1)
-        h, last = x_t.unsqueeze(1), len(self._layers) - 1  # (1, 1, n) throughout: no reshape between layers
+        e = np.exp(h - h.max())
+        theta = e / e.sum()  # softmax
+        h, last = xn, len(self._layers) - 1
         for i, (weight, bias, k, out) in enumerate(self._layers):  # MANN.motion: Σ_k θ_k (W_k h + b_k)
-            h = torch.bmm(blend, F.linear(h, weight).view(1, k, out) + bias)
+            h = theta @ ((weight @ h).reshape(k, out) + bias)
             if i < last:
                 h = _elu(h)
-        y_z = h.numpy()[0, 0]
-        return (y_z * self._y_std + self._y_mean).astype(np.float64), theta.numpy()[0].astype(np.float64), y_z
+        return (h * self._y_std + self._y_mean).astype(np.float64), theta.astype(np.float64), h
 
 
-_elu = torch._C._nn.elu  # what F.elu(h) calls (alpha 1), without its Python-level argument handling
+def _elu(h: np.ndarray) -> np.ndarray:
+    """ELU with α = 1 (``torch.nn.functional.elu``) on a float32 array."""
+    return np.where(h > 0, h, np.expm1(np.minimum(h, 0)))
 
 
 def _read(path_or_checkpoint) -> dict:

@@ -62,7 +62,11 @@ STOP_PROBABILITY = 0.35
 the stop rate is near that of Table 5.1 (see the module docstring for the measured rates)."""
 STAND_START, STAND_END = 3.0, 3.0
 """Seconds of standing still at the start and at the end of every clip (each thesis sequence
-starts and ends standing, Fig. 5.10)."""
+starts and ends standing, Fig. 5.10), long enough to fill the MANN's 2 s window (see
+:data:`STOP_DURATION`); a short clip stands at most :data:`STAND_SHARE` of its duration at each end."""
+STAND_SHARE = 0.15
+"""Largest share of a clip's duration standing at each end: a few-second clip (the tests', the
+dataset's 6 s minimum) still walks most of the time."""
 
 CROUCH_LEVEL = (0.6, 1.0)
 """Range of the crouch level of a crouched segment (1 = the deepest crouch of :mod:`~adherent_lite.mocap.synth.pose`)."""
@@ -162,9 +166,9 @@ def joystick_commands(kind: str, duration: float, rng: np.random.Generator, fps:
     crouch_level = np.zeros(n)
     kinds = np.full(n, "stand", dtype=object)
     level = float(rng.uniform(*CROUCH_LEVEL)) if crouch and rng.random() < CROUCH_START_PROBABILITY else 0.0
-    k = int(STAND_START * fps)
+    k = int(min(STAND_START, STAND_SHARE * duration) * fps)
     crouch_level[:k] = level
-    end = n - int(STAND_END * fps)
+    end = n - int(min(STAND_END, STAND_SHARE * duration) * fps)
     previous_stop = True
     while k < end:
         stop = (not previous_stop) and rng.random() < stop_probability
