@@ -213,3 +213,34 @@ def test_head_targets_of_the_crouch_button(crouching, built, tmp_path):
     assert back.clips == crouching.clips
     with pytest.raises(TypeError, match="crouching must be True or False"):
         D.build_dataset(crouching="yes")
+
+
+def test_the_retargeting_cache_is_keyed_on_the_motion(tmp_path, monkeypatch):
+    """A changed motion under the same clip name (e.g. an edited generator) is retargeted again, never
+    read from the stale cache; the same motion is read back."""
+    from adherent_lite.mann import sources
+    from adherent_lite.mocap.synth import generate_clip
+    from adherent_lite.robots import icub
+
+    calls = []
+    from adherent_lite.retarget import retarget as real_retarget
+
+    def counting(motion, robot, progress=None):
+        calls.append(motion.n_frames)
+        return real_retarget(motion, robot, progress=progress)
+
+    monkeypatch.setattr("adherent_lite.retarget.retarget", counting)
+
+    def source(seed):
+        clip = generate_clip("forward", 4.0, seed=seed)
+        return sources.MotionSource("clip", "synthetic", "forward", False, None,
+                                    lambda: (clip.motion, {"stops": 0, "transitions": 0, "crouch": [0.0]}))
+
+    robot = icub()
+    first = sources.retargeted_pair(source(0), tmp_path, robot)
+    assert len(calls) == 2  # the clip and its mirror
+    again = sources.retargeted_pair(source(0), tmp_path, robot)
+    assert len(calls) == 2 and np.array_equal(again[0].joint_positions, first[0].joint_positions)
+    assert again[2]["digest"] == sources.motion_digest(generate_clip("forward", 4.0, seed=0).motion)
+    changed = sources.retargeted_pair(source(1), tmp_path, robot)
+    assert len(calls) == 4 and not np.array_equal(changed[0].joint_positions, first[0].joint_positions)

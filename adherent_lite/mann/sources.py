@@ -12,6 +12,7 @@ together with the facts the tables need (stops, transitions, per-frame crouch le
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from collections.abc import Callable
@@ -66,11 +67,22 @@ def dataset_motions(seed: int, scale: float, real_clips=(), crouching: bool = Fa
     return out
 
 
+def motion_digest(motion) -> str:
+    """SHA-256 of a motion's timestamps, segment positions and orientations: what the cache of its
+    retargeting is keyed on, so that a changed generator (or file) is never read from a stale cache."""
+    h = hashlib.sha256()
+    for a in (motion.t, motion.positions, motion.orientations):
+        h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
 def retargeted_pair(source: MotionSource, directory: Path, robot, progress=None):
     """(trajectory, mirrored trajectory, facts) of ``source``, from the cache or retargeted now (and cached).
 
     Cache files in ``directory``: ``<name>.npz``, ``<name>_mirror.npz`` and ``<name>.json`` (the
-    facts; files written before the crouching dataset hold only ``stops``: the rest is filled in).
+    facts and the :func:`motion_digest` of the motion they were retargeted from). The motion is made
+    every time (seconds, against about a minute to retarget a long clip); the cache is used only when
+    its digest matches.
     """
     from adherent_lite.mocap import mirror_motion
     from adherent_lite.retarget import retarget
@@ -78,18 +90,18 @@ def retargeted_pair(source: MotionSource, directory: Path, robot, progress=None)
 
     paths = [directory / f"{source.name}.npz", directory / f"{source.name}_mirror.npz"]
     meta = directory / f"{source.name}.json"
-    if all(p.is_file() for p in paths) and meta.is_file():
-        trajectories = [RetargetedTrajectory.load(p) for p in paths]
-        facts = json.loads(meta.read_text())
-        facts.setdefault("transitions", 0)
-        facts.setdefault("crouch", [0.0] * trajectories[0].n_frames)
-        return (*trajectories, facts)
     motion, facts = source.make()
+    digest = motion_digest(motion)
+    if all(p.is_file() for p in paths) and meta.is_file():
+        cached = json.loads(meta.read_text())
+        if cached.get("digest") == digest:
+            return (*[RetargetedTrajectory.load(p) for p in paths], cached)
     out = []
     for m, path in zip((motion, mirror_motion(motion)), paths):
         traj = retarget(m, robot, progress=progress)
         tmp = traj.save(path.with_name(path.stem + ".tmp.npz"))
         os.replace(tmp, path)
         out.append(traj)
-    meta.write_text(json.dumps({**facts, "source": motion.source}))
+    facts = {**facts, "source": motion.source, "digest": digest}
+    meta.write_text(json.dumps(facts))
     return (*out, facts)
