@@ -5,9 +5,10 @@
   forward kinematics. Goal ≤ 0.5 ms. Timed for the upright model (137 → 101) and the crouching one
   (161 → 113, head block), with the stick moving at every frame and held, three ways in the same run,
   the generators taking turns of 25 steps (so that a change of machine load hits all of them alike):
-  (a) ours: the network through :class:`~adherent_lite.mann.model.SamplePredictor`;
+  (a) ours: the network through :class:`~adherent_lite.mann.model.SamplePredictor` (float32 numpy);
   (b) peer: the network through the model's modules (``model.gate``, ``model.motion`` under
-      ``torch.inference_mode``), as the step ran it before — the same numbers, bit for bit;
+      ``torch.inference_mode``), as the step ran it before — the same numbers to float32 rounding
+      (the two rollouts are checked to stay within 1 mm of each other);
   (c) peer: (b) with the naive expert blend below.
 * **Network alone**, for one sample, three ways in the same run:
   (a) ours: every expert's layer output from one matrix product, blended with θ (``BlendedLinear``);
@@ -89,8 +90,8 @@ def step_ms(model: MANN, steps: int, held: bool) -> dict[str, float]:
                 t0 = time.perf_counter()
                 gen.step(motion, (1.0, 0.0))
                 times[name].append(time.perf_counter() - t0)
-    same = np.array_equal(gens["ours"].trajectory().base_poses, gens["modules"].trajectory().base_poses)
-    assert same, "SamplePredictor and the modules must generate the same trajectory"
+    gap = np.abs(gens["ours"].trajectory().base_poses - gens["modules"].trajectory().base_poses).max()
+    assert gap < 1e-3, f"SamplePredictor and the modules must generate the same trajectory (gap {gap:.1e})"
     return {name: 1e3 * float(np.median(t)) for name, t in times.items()}
 
 

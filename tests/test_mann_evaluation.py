@@ -103,3 +103,34 @@ def test_direction_tests_of_a_robot_that_never_steps():
     res = direction_tests(constant_model(standing_output()), duration=0.2)
     assert set(res) == {"forward", "backward", "left", "right"}
     assert all(np.isnan(r["displacement_m"]) and abs(r["travelled_m"]) < 1e-9 for r in res.values())
+
+
+def test_stop_metrics_of_a_known_deceleration():
+    """A base walking at 0.5 m/s, released at 3 s, decelerating linearly to rest at 4 s, standing to 6 s:
+    the settle time is where the 0.25 s mean speed drops below 2 cm/s (computed here from the
+    closed-form speed), the drift is the braking distance 0.25 m."""
+    from types import SimpleNamespace
+
+    from adherent_lite.mann.evaluation import SETTLED_SPEED, stop_metrics
+    from adherent_lite.robots import icub
+
+    robot = icub()
+    t = np.arange(361) / 60
+    x = np.where(t < 3, 0.5 * t, np.where(t < 4, 1.5 + 0.5 * (t - 3) - 0.25 * (t - 3) ** 2, 1.75))
+    poses = np.tile(np.eye(4), (len(t), 1, 1))
+    poses[:, 0, 3] = x
+    stopped = t > 4.5
+    traj = SimpleNamespace(t=t, base_positions=poses[:, :3, 3], base_poses=poses, support_foot=["left"] * len(t),
+                           joint_positions=np.zeros((len(t), robot.n_joints)), metadata={"stopped": stopped})
+    r = stop_metrics(traj, 3.0, robot)
+    # mean speed over [tau - 0.25, tau]: 0.5 (4.125 - tau) while tau <= 4 (braking throughout), then
+    # (4.25 - tau)^2 (the window's braking part); below 2 cm/s from tau_s on, which is past 4 s
+    tau_s = 4.25 - np.sqrt(SETTLED_SPEED)
+    assert 0.5 * (4.125 - 4.0) > SETTLED_SPEED
+    assert r["settle_s"] == pytest.approx(tau_s - 3.0, abs=1.5 / 60)
+    assert r["drift_m"] == pytest.approx(0.25) and r["final_speed"] == pytest.approx(0.0)
+    assert r["walked_m"] == pytest.approx(1.0) and r["steps_after"] == 0 and r["stopped_fraction"] == 1.0
+    never = SimpleNamespace(**{**vars(traj), "base_positions": np.c_[0.5 * t, np.zeros((len(t), 2))]})
+    assert np.isnan(stop_metrics(never, 3.0, robot)["settle_s"])
+    with pytest.raises(ValueError, match="at least 1 s before the end"):
+        stop_metrics(traj, 5.5, robot)
