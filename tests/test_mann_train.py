@@ -176,3 +176,45 @@ def test_cli_crouching_builds_the_crouching_dataset(tmp_path, monkeypatch):
     assert (model.input_size, model.output_size) == (161, 113)
     assert model.metadata["data"] == "build_dataset(seed=0, scale=1, crouching=True)"
     assert np.allclose(model.metadata["initial_joints"], 0.25)
+
+
+def test_input_noise_denoises_only_the_chosen_columns(tmp_path):
+    """y = (x0, x1) with unit-variance inputs: noise of std 1 (z-scored) on x0 alone makes the best
+    prediction of y0 from a noisy x0 the regression-diluted E[x0 | x0 + n] = (x0 + n) / 2, so the
+    slope the network learns for y0 halves while y1's stays 1; without noise both stay 1. The noise
+    is in the checkpoint and the metadata: a resume with other noise is refused."""
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(3000, 2))
+    arch = dict(n_experts=1, hidden=(16, 16), gating_hidden=(4,), keep_prob=1.0)
+
+    def slopes(net):
+        g = np.linspace(-1, 1, 21)
+        grid = np.column_stack([g, g])
+        y = net.predict(grid)
+        return np.polyfit(g, y[:, 0], 1)[0], np.polyfit(g, y[:, 1], 1)[0]
+
+    clean = train_mann(X, X, epochs=8, lr=3e-3, seed=0, **arch)
+    noisy = train_mann(X, X, epochs=8, lr=3e-3, seed=0, input_noise=1.0, noise_columns=[0],
+                       out_dir=tmp_path, **arch)
+    s0, s1 = slopes(clean)
+    n0, n1 = slopes(noisy)
+    assert s0 == pytest.approx(1.0, abs=0.1) and s1 == pytest.approx(1.0, abs=0.1)
+    assert n0 == pytest.approx(0.5, abs=0.1) and n1 == pytest.approx(1.0, abs=0.1)
+    assert noisy.metadata["input_noise"] == 1.0 and noisy.metadata["noise_columns"] == [0]
+    with pytest.raises(ValueError, match="another architecture or training data"):
+        train_mann(X, X, epochs=9, seed=0, input_noise=0.5, noise_columns=[0], out_dir=tmp_path, resume=True, **arch)
+    with pytest.raises(ValueError, match="noise_columns must be column indices"):
+        train_mann(X, X, epochs=1, input_noise=1.0, noise_columns=[2], **arch)
+    with pytest.raises(ValueError, match="input_noise must be"):
+        train_mann(X, X, epochs=1, input_noise=-1.0, **arch)
+
+
+def test_joint_state_columns():
+    from adherent_lite.mann.features import HEAD_LAYOUT, LAYOUT
+    from adherent_lite.mann.train import joint_state_columns
+
+    for layout in (LAYOUT, HEAD_LAYOUT):
+        cols = joint_state_columns(layout.input_size)
+        assert len(cols) == 64 and cols[0] == layout.x["s_prev"].start and cols[-1] == layout.x["s_dot_prev"].stop - 1
+    with pytest.raises(ValueError, match="input_size must be 137 or 161"):
+        joint_state_columns(100)

@@ -19,6 +19,14 @@ epochs with T_mul = 2, minibatches of 32 random samples, 150 epochs, dropout kee
   (a temporary file, then ``os.replace``): model, optimizer, scheduler, epoch, history and both
   random states (numpy batch order, torch dropout). ``resume=True`` continues from it and gives the
   same weights as an uninterrupted run with the same seed.
+* **Input noise (ours, off by default).** An autoregressive generator feeds the network its own
+  outputs, which are never exactly on the data; a network that saw only clean inputs has no reason
+  to pull a perturbed state back (the synthetic data's standing is perfectly still: one point that
+  a slightly wrong prediction leaves for good). With ``input_noise`` σ > 0 every minibatch gets
+  N(0, σ²) noise, in z-scored units, on the chosen input columns (``adherent-lite train-mann
+  --input-noise`` picks the joint state s_{i−1}, ṡ_{i−1}), the targets stay clean: the network
+  learns to map a nearby state to the data's next one (denoising; the noise is part of a
+  checkpoint, so a resume must use the same).
 * **Determinism.** torch runs under ``torch.random.fork_rng`` seeded from ``seed`` with one intra-op
   thread (the caller's global state is restored), the batch order comes from
   :func:`adherent_lite.checks.as_rng` (``seed``).
@@ -114,6 +122,7 @@ def _mse(model: MANN, x: torch.Tensor, y: torch.Tensor, batch: int = 4096) -> fl
 def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None = None, out_dir=None,
                resume: bool = False, seed: int = 0, batch_size: int = BATCH_SIZE, lr: float = LR,
                weight_decay: float = WEIGHT_DECAY, T_0: int = T_0, T_mult: int = T_MULT,
+               input_noise: float = 0.0, noise_columns=None,
                progress: bool | None = None, metadata: dict | None = None, **architecture) -> MANN:
     """Train a :class:`MANN` on physical-unit features (X (N, n), Y (N, m), e.g. from
     ``build_features``) and return it in eval mode with ``.history`` (:class:`TrainingHistory`).
@@ -124,6 +133,10 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
     continues from it (the architecture and data must be the same; ValueError otherwise).
     ``progress``: tqdm bar (None: only on a terminal or notebook). ``metadata`` is stored with
     the model (provenance).
+
+    ``input_noise`` σ (default 0, the thesis' recipe): Gaussian noise of std σ, in z-scored units,
+    added to the input columns ``noise_columns`` (default all) of every minibatch, the targets
+    left clean (see the module docstring, "Input noise").
     """
     from tqdm.auto import tqdm
 
@@ -139,6 +152,12 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
         if X_val.shape[0] != Y_val.shape[0]:
             raise ValueError("X_val and Y_val must have the same number of rows")
     epochs = as_count(budget(default=3, full=150) if epochs is None else epochs, "epochs")
+    input_noise = as_real(input_noise, "input_noise", low=0.0)
+    columns = np.arange(X_train.shape[1]) if noise_columns is None else np.unique(
+        as_finite_array(noise_columns, "noise_columns", ndim=(1,)).astype(int))
+    if columns.size == 0 or columns[0] < 0 or columns[-1] >= X_train.shape[1]:
+        raise ValueError(f"noise_columns must be column indices of X_train (0 … {X_train.shape[1] - 1})")
+    noise = {"input_noise": input_noise, "noise_columns": columns.tolist()} if input_noise > 0 else {}
     batch_size = as_count(batch_size, "batch_size")
     seed = int_seed(seed)
     rng = as_rng(seed)
@@ -154,7 +173,7 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
         fingerprint = _fingerprint(X_train, Y_train)
         if resume:
             ckpt = torch.load(ckpt_path, map_location="cpu", weights_only=False)
-            if ckpt["config"] != model.config or ckpt["data"] != fingerprint:
+            if ckpt["config"] != model.config or ckpt["data"] != fingerprint or ckpt.get("noise", {}) != noise:
                 raise ValueError(f"{ckpt_path} was written for another architecture or training data; "
                                  f"saved config {ckpt['config']}, this run {model.config}")
             model.load_state_dict(ckpt["model"])
@@ -169,6 +188,7 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
             xv = (torch.from_numpy(X_val.astype(np.float32)) - model.x_mean) / model.x_std
             yv = (torch.from_numpy(Y_val.astype(np.float32)) - model.y_mean) / model.y_std
         n_batches = -(-x.shape[0] // batch_size)
+        noisy = torch.from_numpy(columns) if input_noise > 0 else None
         for epoch in range(history.epochs, epochs):
             start = time.perf_counter()
             model.train()
@@ -179,7 +199,10 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
             for b in bar:
                 idx = order[b * batch_size:(b + 1) * batch_size]
                 optimizer.zero_grad(set_to_none=True)
-                loss = torch.mean((model(x[idx]) - y[idx]) ** 2)
+                xb = x[idx]
+                if noisy is not None:
+                    xb[:, noisy] += input_noise * torch.randn(len(idx), len(noisy))
+                loss = torch.mean((model(xb) - y[idx]) ** 2)
                 loss.backward()
                 optimizer.step()
                 scheduler.step(epoch + (b + 1) / n_batches)
@@ -194,11 +217,11 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
                 _atomic_save({"config": model.config, "data": fingerprint, "model": model.state_dict(),
                               "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
                               "history": asdict(history), "numpy_rng": rng.bit_generator.state,
-                              "torch_rng": torch.get_rng_state(), "seed": seed}, ckpt_path)
+                              "torch_rng": torch.get_rng_state(), "seed": seed, "noise": noise}, ckpt_path)
     model.history = history
     model.metadata = {"history": asdict(history), "epochs": history.epochs, "seed": seed, "wall_time_s": round(history.wall_time, 1),
                       "batch_size": batch_size, "lr": lr, "weight_decay": weight_decay, "T_0": T_0,
-                      "T_mult": T_mult, "n_train": int(X_train.shape[0]), **dict(metadata or {})}
+                      "T_mult": T_mult, "n_train": int(X_train.shape[0]), **noise, **dict(metadata or {})}
     return model.eval()
 
 
@@ -226,6 +249,17 @@ def standing_posture(X) -> np.ndarray:
     speed = np.hypot(*layout.points(X[:, layout.x["V"]])[:, CURRENT].T)
     still = (speed < 0.02) & (np.abs(X[:, layout.x["s_dot_prev"]]).max(1) < 0.1)
     return np.median(X[still if still.any() else slice(None), layout.x["s_prev"]], axis=0)
+
+
+def joint_state_columns(input_size: int) -> np.ndarray:
+    """Indices of s_{i−1} and ṡ_{i−1} in an input of Eq. (5.4.1) (137) or Eq. (6.3.1) (161)."""
+    from adherent_lite.mann.features import HEAD_LAYOUT, LAYOUT
+
+    layouts = {layout.input_size: layout for layout in (LAYOUT, HEAD_LAYOUT)}
+    if input_size not in layouts:
+        raise ValueError(f"input_size must be {LAYOUT.input_size} or {HEAD_LAYOUT.input_size}; got {input_size}")
+    x = layouts[input_size].x
+    return np.r_[np.arange(input_size)[x["s_prev"]], np.arange(input_size)[x["s_dot_prev"]]]
 
 
 def _read_features(path) -> dict:
@@ -260,6 +294,9 @@ def train_mann_main(argv=None) -> int:
     parser.add_argument("--stride", type=int, default=1, help="train on every STRIDE-th sample (60 Hz neighbours "
                         "are near-duplicates)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--input-noise", type=float, default=0.0, metavar="SIGMA",
+                        help="std (z-scored units) of the noise on the joint-state inputs s_{i-1}, s_dot_{i-1} "
+                        "(default 0: the thesis' recipe; see the module docstring)")
     parser.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
@@ -278,7 +315,8 @@ def train_mann_main(argv=None) -> int:
     model = train_mann(arrays["X_train"][::stride], arrays["Y_train"][::stride], arrays.get("X_test"),
                        arrays.get("Y_test"), epochs=args.epochs, out_dir=args.out, resume=args.resume,
                        seed=args.seed, batch_size=args.batch_size, lr=args.lr, n_experts=args.experts,
-                       progress=False if args.quiet else None,
+                       progress=False if args.quiet else None, input_noise=args.input_noise,
+                       noise_columns=joint_state_columns(arrays["X_train"].shape[1]),
                        metadata={"data": str(args.data), "stride": stride,
                                  "initial_joints": standing_posture(arrays["X_train"]).tolist(),
                                  "command": "adherent-lite train-mann " + " ".join(argv if argv is not None
