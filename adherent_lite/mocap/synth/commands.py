@@ -8,9 +8,9 @@ commands are low-pass filtered like a thumb on a stick and have a small dead zon
 Where the numbers come from: the forward and backward speeds from human gait measurements (cited
 at each constant); the other speeds and the steering are chosen (said at each); the segment and
 stop lengths are chosen so that the stop and transition rates land near those of Tables 5.1 and
-6.1 (measured, seed 0, on 8.2 min forward and 30.5 min mixed clips: 4.4 and 3.15 stops per minute
-against the thesis's 3.0 and 2.5; on 3.8 min crouched forward and 11.4 min crouched mixed clips:
-9.7 and 8.9 transitions per minute against 10.5 and 5.6).
+6.1 (measured, seed 0, version 2 clips, on 8.2 min forward and 30.5 min mixed clips: 4.3 and 3.9
+stops per minute against the thesis's 3.0 and 2.5; on 3.8 min crouched forward and 11.4 min
+crouched mixed clips: 8.4 and 7.6 transitions per minute against 10.5 and 5.6).
 """
 
 from __future__ import annotations
