@@ -221,3 +221,34 @@ def test_release_stores_the_button_targets_the_tables_and_the_k_comparison(tmp_p
         (tmp_path / "up").mkdir()
         upright.save(tmp_path / "up" / "mann.pt", metadata=upright.metadata)
         release_crouching(tmp_path / "up", tmp_path / "bad.pt", dataset=Dataset())
+
+
+def test_upright_release_stores_the_axes_the_table_and_the_stop_report(tmp_path):
+    from adherent_lite.mann.evaluation import stop_test
+    from adherent_lite.mann.model import load_mann
+    from adherent_lite.mann.release import JOYSTICK_AXES, STOP_TESTS, release_upright
+    from adherent_lite.mann.train import train_mann
+
+    rng = np.random.default_rng(0)
+    model = train_mann(rng.normal(size=(64, 137)), rng.normal(size=(64, 101)), epochs=1, hidden=(8, 8),
+                       gating_hidden=(4, 4), progress=False)
+    (tmp_path / "up").mkdir()
+    model.save(tmp_path / "up" / "mann.pt", metadata=model.metadata)
+
+    class Dataset:
+        def minutes_table(self):
+            return [{"source": "synthetic", "category": "forward", "crouched": False, "minutes": 8.2}]
+
+    meta = release_upright(tmp_path / "up", tmp_path / "out.pt", dataset=Dataset())
+    saved = load_mann(tmp_path / "out.pt")
+    assert tuple(saved.metadata["joystick_axes"]) == JOYSTICK_AXES and saved.metadata["minutes_table"][0]["minutes"] == 8.2
+    assert set(meta["stop_report"]) == set(STOP_TESTS)
+    direct = stop_test(saved, walk=STOP_TESTS["forward"], walk_seconds=4.0)  # the stored numbers are the test's
+    for key in ("walked_m", "drift_m", "steps_after"):
+        assert meta["stop_report"]["forward"][key] == pytest.approx(direct[key], abs=1e-3)
+    with pytest.raises(ValueError, match="an upright one has 137"):
+        crouching = train_mann(rng.normal(size=(16, 161)), rng.normal(size=(16, 113)), epochs=1, hidden=(8, 8),
+                               gating_hidden=(4, 4), progress=False)
+        (tmp_path / "cr").mkdir()
+        crouching.save(tmp_path / "cr" / "mann.pt", metadata=crouching.metadata)
+        release_upright(tmp_path / "cr", tmp_path / "bad.pt", dataset=Dataset())

@@ -1,15 +1,22 @@
-"""Turning a crouching MANN training run into the shipped model of chapter 10 (thesis §6.3.2).
+"""Turning a MANN training run into a shipped model: the upright one of chapter 8 (thesis §5.4–5.5)
+and the crouching one of chapter 10 (thesis §6.3.2).
 
-Taught in ``book/10_crouching.ipynb``.
+Taught in ``book/08_mann.ipynb`` and ``book/10_crouching.ipynb``.
 
-``python -m adherent_lite.mann.release RUN OUT [OTHER_RUN ...]`` reads ``RUN/mann.pt`` (written by
-``adherent-lite train-mann --crouching``) and saves it to ``OUT`` with what the generator and the
-chapter need in its metadata:
+``python -m adherent_lite.mann.release --upright RUN OUT`` reads ``RUN/mann.pt`` (written by
+``adherent-lite train-mann``) and saves it to ``OUT`` with, in its metadata:
+
+* ``joystick_axes``: :data:`JOYSTICK_AXES`, which the generator then uses by default;
+* ``minutes_table``: the Table 5.1 analogue of the training data;
+* ``stop_report``: :func:`~adherent_lite.mann.evaluation.stop_test` numbers (standing from rest,
+  stopping after forward, backward and left walking).
+
+``python -m adherent_lite.mann.release RUN OUT [OTHER_RUN ...]`` does the same for a crouching run
+(``adherent-lite train-mann --crouching``), with in its metadata:
 
 * ``head_targets``: the crouch button's targets, the averages of the crouching dataset's train split
   (:meth:`~adherent_lite.mann.crouch.HeadTargets.from_dataset`);
-* ``joystick_axes``: those of the shipped upright model (chapter 8), so both generators take the same
-  joystick;
+* ``joystick_axes``: :data:`JOYSTICK_AXES`, so both generators take the same joystick;
 * ``minutes_table``: the Table 5.1/6.1 analogue of the training data;
 * ``k_comparison``: :func:`~adherent_lite.mann.evaluation.crouch_report` numbers of RUN and of every
   OTHER_RUN (e.g. K = 4 against K = 8), keyed by their number of experts.
@@ -22,6 +29,50 @@ import sys
 from pathlib import Path
 
 
+JOYSTICK_AXES = (0.40, 0.25, 0.20)
+"""(forward, backward, side) semi-axes [m] of the desired path (§5.4.2) stored with the shipped
+models: the thesis' forward and backward ones, and a side one matched to the synthetic data's
+side-stepping (the held-out side clip's path of the next second spans ~0.2 m sideways while
+stepping, ``book/08_mann.ipynb`` §8.6; thesis 0.35 m)."""
+STOP_TESTS = {"rest": (0.0, 0.0), "forward": (1.0, 0.0), "backward": (-1.0, 0.0), "left": (0.0, 1.0)}
+"""Walking directions of the stored :func:`~adherent_lite.mann.evaluation.stop_test` numbers ("rest":
+standing from rest, no walking)."""
+
+
+def stop_report(model) -> dict:
+    """:func:`~adherent_lite.mann.evaluation.stop_test` of each of :data:`STOP_TESTS` (4 s of walking,
+    6 s after the release), the numbers only."""
+    from adherent_lite.mann.evaluation import stop_test
+
+    out = {}
+    for name, walk in STOP_TESTS.items():
+        r = stop_test(model, walk=walk, walk_seconds=0.0 if name == "rest" else 4.0)
+        out[name] = {k: v for k, v in r.items() if k != "generator"}
+    return out
+
+
+def release_upright(run, out, seed: int = 0, scale: float = 1.0, dataset=None) -> dict:
+    """Save ``run``'s upright model to ``out`` with the metadata of the module docstring; returns the
+    metadata. ``dataset``: the :class:`~adherent_lite.mann.dataset.MannDataset` the run trained on
+    (default ``build_dataset(seed, scale)``, from the cache or built)."""
+    import torch
+
+    from adherent_lite.mann.dataset import build_dataset
+    from adherent_lite.mann.model import load_mann
+
+    torch.set_num_threads(1)  # one sample per generator step: threads only add overhead
+    model = load_mann(Path(run) / "mann.pt")
+    if model.input_size != 137:
+        raise ValueError(f"{run} holds a MANN with {model.input_size} inputs; an upright one has 137")
+    if dataset is None:
+        dataset = build_dataset(seed=seed, scale=scale, progress=False)
+    model.metadata = {**model.metadata, "joystick_axes": list(JOYSTICK_AXES)}
+    metadata = json.loads(json.dumps({**model.metadata, "minutes_table": dataset.minutes_table(),
+                                      "stop_report": stop_report(model)}, default=float))
+    model.save(out, metadata=metadata)
+    return metadata
+
+
 def release_crouching(run, out, others=(), seed: int = 0, scale: float = 1.0, dataset=None) -> dict:
     """Save ``run``'s model to ``out`` with the metadata of the module docstring; returns the metadata.
     ``dataset``: the crouching :class:`~adherent_lite.mann.dataset.MannDataset` the runs trained on
@@ -31,13 +82,13 @@ def release_crouching(run, out, others=(), seed: int = 0, scale: float = 1.0, da
     from adherent_lite.mann.crouch import HeadTargets
     from adherent_lite.mann.dataset import build_dataset
     from adherent_lite.mann.evaluation import crouch_report
-    from adherent_lite.mann.model import load_mann, load_pretrained_mann
+    from adherent_lite.mann.model import load_mann
 
     torch.set_num_threads(1)  # one sample per generator step: threads only add overhead
     if dataset is None:
         dataset = build_dataset(seed=seed, scale=scale, crouching=True, progress=False)
     shared = {"head_targets": HeadTargets.from_dataset(dataset).to_dict(),
-              "joystick_axes": list(load_pretrained_mann().metadata["joystick_axes"])}
+              "joystick_axes": list(JOYSTICK_AXES)}
     comparison = {}
     for path in [run, *others]:
         model = load_mann(Path(path) / "mann.pt")
@@ -58,11 +109,20 @@ def release_crouching(run, out, others=(), seed: int = 0, scale: float = 1.0, da
 
 
 def main(argv=None) -> int:
-    """``python -m adherent_lite.mann.release RUN OUT [OTHER_RUN ...]``"""
+    """``python -m adherent_lite.mann.release [--upright] RUN OUT [OTHER_RUN ...]``"""
     args = list(sys.argv[1:] if argv is None else argv)
-    if len(args) < 2:
-        print(__doc__.split("\n\n")[1])
+    upright = "--upright" in args
+    args = [a for a in args if a != "--upright"]
+    if len(args) < 2 or (upright and len(args) != 2):
+        print(main.__doc__)
         return 2
+    if upright:
+        metadata = release_upright(args[0], args[1])
+        for name, row in metadata["stop_report"].items():
+            print(f"{name}: walked {row['walked_m']:.2f} m, then settled in {row['settle_s']:.2f} s, drifted "
+                  f"{row['drift_m']:.2f} m, {row['steps_after']} steps")
+        print(f"wrote {args[1]}")
+        return 0
     metadata = release_crouching(args[0], args[1], args[2:])
     for k, row in metadata["k_comparison"].items():
         crouched = {d: round(v["travelled_m"], 2) for d, v in row["directions"].items() if d.endswith("_crouched")}
