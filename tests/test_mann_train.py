@@ -218,3 +218,26 @@ def test_joint_state_columns():
         assert len(cols) == 64 and cols[0] == layout.x["s_prev"].start and cols[-1] == layout.x["s_dot_prev"].stop - 1
     with pytest.raises(ValueError, match="input_size must be 137 or 161"):
         joint_state_columns(100)
+
+
+def test_shared_joint_scales():
+    """normalization with groups: each group's std is its mean std, other columns keep their own; the
+    CLI groups are the joint blocks of the input and the output; train_mann stores them and uses them."""
+    from adherent_lite.mann.features import HEAD_LAYOUT, LAYOUT
+    from adherent_lite.mann.train import joint_std_groups
+
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(500, 4)) * [1.0, 2.0, 4.0, 8.0]
+    Y = rng.normal(size=(500, 2)) * [1.0, 3.0]
+    _, xs, _, ys = normalization(X, Y, x_groups=[[1, 2]], y_groups=[[0, 1]])
+    own = X.std(0)
+    assert np.allclose(xs, [own[0], (own[1] + own[2]) / 2, (own[1] + own[2]) / 2, own[3]])
+    assert np.allclose(ys, Y.std(0).mean())
+    net = train_mann(X, Y, epochs=1, x_std_groups=[[1, 2]], y_std_groups=[[0, 1]], **ARCH)
+    assert np.allclose(net.x_std.numpy(), xs, rtol=1e-6) and net.metadata["x_std_groups"] == [[1, 2]]
+    with pytest.raises(ValueError, match="x_std_groups must be non-empty arrays of column indices"):
+        train_mann(X, Y, epochs=1, x_std_groups=[[4]], **ARCH)
+    for layout in (LAYOUT, HEAD_LAYOUT):
+        g = joint_std_groups(layout.input_size)
+        assert [len(c) for c in g["x_std_groups"] + g["y_std_groups"]] == [32] * 4
+        assert g["y_std_groups"][0][0] == layout.y["s"].start and g["x_std_groups"][1][-1] == layout.x["s_dot_prev"].stop - 1

@@ -27,6 +27,13 @@ epochs with T_mul = 2, minibatches of 32 random samples, 150 epochs, dropout kee
   --input-noise`` picks the joint state s_{i−1}, ṡ_{i−1}), the targets stay clean: the network
   learns to map a nearby state to the data's next one (denoising; the noise is part of a
   checkpoint, so a resume must use the same).
+* **Shared joint scales (ours, off by default).** z-scoring each feature by its own std makes a
+  joint the synthetic data barely moves (the neck: std 0.3°) a giant in the loss and in the input:
+  a held-out real CMU clip, whose neck moves 10°, arrives 30–70 std away and the network's output is
+  garbage (measured: z-scored MSE 63 on the CMU test clips against 0.02 on the synthetic ones). With
+  ``x_std_groups`` / ``y_std_groups`` the joint positions and the joint velocities each share one
+  scale, the mean of their per-joint stds (as the PFNN code of Holden et al. 2017 does;
+  ``adherent-lite train-mann --shared-joint-std``).
 * **Determinism.** torch runs under ``torch.random.fork_rng`` seeded from ``seed`` with one intra-op
   thread (the caller's global state is restored), the batch order comes from
   :func:`adherent_lite.checks.as_rng` (``seed``).
@@ -82,9 +89,15 @@ def make_scheduler(optimizer, T_0: int = T_0, T_mult: int = T_MULT):
                                                                 T_mult=as_count(T_mult, "T_mult"))
 
 
-def normalization(X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, ...]:
-    """(x_mean, x_std, y_mean, y_std) of the training arrays (population std)."""
-    return X.mean(0), X.std(0), Y.mean(0), Y.std(0)
+def normalization(X: np.ndarray, Y: np.ndarray, x_groups=(), y_groups=()) -> tuple[np.ndarray, ...]:
+    """(x_mean, x_std, y_mean, y_std) of the training arrays (population std). Within each group of
+    columns in ``x_groups`` / ``y_groups`` (sequences of index arrays) the std is replaced by the
+    group's mean std (module docstring, "Shared joint scales")."""
+    out = [X.mean(0), X.std(0), Y.mean(0), Y.std(0)]
+    for std, groups in ((out[1], x_groups), (out[3], y_groups)):
+        for columns in groups:
+            std[np.asarray(columns)] = std[np.asarray(columns)].mean()
+    return tuple(out)
 
 
 @contextlib.contextmanager
@@ -122,7 +135,7 @@ def _mse(model: MANN, x: torch.Tensor, y: torch.Tensor, batch: int = 4096) -> fl
 def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None = None, out_dir=None,
                resume: bool = False, seed: int = 0, batch_size: int = BATCH_SIZE, lr: float = LR,
                weight_decay: float = WEIGHT_DECAY, T_0: int = T_0, T_mult: int = T_MULT,
-               input_noise: float = 0.0, noise_columns=None,
+               input_noise: float = 0.0, noise_columns=None, x_std_groups=(), y_std_groups=(),
                progress: bool | None = None, metadata: dict | None = None, **architecture) -> MANN:
     """Train a :class:`MANN` on physical-unit features (X (N, n), Y (N, m), e.g. from
     ``build_features``) and return it in eval mode with ``.history`` (:class:`TrainingHistory`).
@@ -136,7 +149,9 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
 
     ``input_noise`` σ (default 0, the thesis' recipe): Gaussian noise of std σ, in z-scored units,
     added to the input columns ``noise_columns`` (default all) of every minibatch, the targets
-    left clean (see the module docstring, "Input noise").
+    left clean (see the module docstring, "Input noise"). ``x_std_groups`` / ``y_std_groups``:
+    groups of input / output columns that share one z-score scale (default none, the thesis'
+    per-feature scales; see :func:`normalization`).
     """
     from tqdm.auto import tqdm
 
@@ -157,7 +172,16 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
         as_finite_array(noise_columns, "noise_columns", ndim=(1,)).astype(int))
     if columns.size == 0 or columns[0] < 0 or columns[-1] >= X_train.shape[1]:
         raise ValueError(f"noise_columns must be column indices of X_train (0 … {X_train.shape[1] - 1})")
-    noise = {"input_noise": input_noise, "noise_columns": columns.tolist()} if input_noise > 0 else {}
+    recipe = {"input_noise": input_noise, "noise_columns": columns.tolist()} if input_noise > 0 else {}
+    groups = {}
+    for name, value, width in (("x_std_groups", x_std_groups, X_train.shape[1]),
+                               ("y_std_groups", y_std_groups, Y_train.shape[1])):
+        checked = [np.asarray(g, dtype=int) for g in value]
+        if any(g.ndim != 1 or g.size == 0 or g.min() < 0 or g.max() >= width for g in checked):
+            raise ValueError(f"{name} must be non-empty arrays of column indices (0 … {width - 1})")
+        if checked:
+            groups[name] = [g.tolist() for g in checked]
+    recipe.update(groups)  # departures from the thesis' recipe: in the checkpoint and the metadata
     batch_size = as_count(batch_size, "batch_size")
     seed = int_seed(seed)
     rng = as_rng(seed)
@@ -166,14 +190,15 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
         raise FileNotFoundError(f"resume=True needs a checkpoint; {ckpt_path} does not exist")
     with _seeded_torch(seed):
         model = MANN(input_size=X_train.shape[1], output_size=Y_train.shape[1], **architecture)
-        model.set_normalization(*normalization(X_train, Y_train))
+        model.set_normalization(*normalization(X_train, Y_train, groups.get("x_std_groups", ()),
+                                               groups.get("y_std_groups", ())))
         optimizer = make_optimizer(model, lr, weight_decay)
         scheduler = make_scheduler(optimizer, T_0, T_mult)
         history = TrainingHistory()
         fingerprint = _fingerprint(X_train, Y_train)
         if resume:
             ckpt = torch.load(ckpt_path, map_location="cpu", weights_only=False)
-            if ckpt["config"] != model.config or ckpt["data"] != fingerprint or ckpt.get("noise", {}) != noise:
+            if ckpt["config"] != model.config or ckpt["data"] != fingerprint or ckpt.get("recipe", {}) != recipe:
                 raise ValueError(f"{ckpt_path} was written for another architecture or training data; "
                                  f"saved config {ckpt['config']}, this run {model.config}")
             model.load_state_dict(ckpt["model"])
@@ -217,11 +242,11 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
                 _atomic_save({"config": model.config, "data": fingerprint, "model": model.state_dict(),
                               "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
                               "history": asdict(history), "numpy_rng": rng.bit_generator.state,
-                              "torch_rng": torch.get_rng_state(), "seed": seed, "noise": noise}, ckpt_path)
+                              "torch_rng": torch.get_rng_state(), "seed": seed, "recipe": recipe}, ckpt_path)
     model.history = history
     model.metadata = {"history": asdict(history), "epochs": history.epochs, "seed": seed, "wall_time_s": round(history.wall_time, 1),
                       "batch_size": batch_size, "lr": lr, "weight_decay": weight_decay, "T_0": T_0,
-                      "T_mult": T_mult, "n_train": int(X_train.shape[0]), **noise, **dict(metadata or {})}
+                      "T_mult": T_mult, "n_train": int(X_train.shape[0]), **recipe, **dict(metadata or {})}
     return model.eval()
 
 
@@ -251,15 +276,24 @@ def standing_posture(X) -> np.ndarray:
     return np.median(X[still if still.any() else slice(None), layout.x["s_prev"]], axis=0)
 
 
-def joint_state_columns(input_size: int) -> np.ndarray:
-    """Indices of s_{i−1} and ṡ_{i−1} in an input of Eq. (5.4.1) (137) or Eq. (6.3.1) (161)."""
+def joint_std_groups(input_size: int) -> dict:
+    """``x_std_groups`` and ``y_std_groups`` of :func:`train_mann` for Eq. (5.4.1)/(5.4.2) features
+    (137 → 101) or the crouching ones (161 → 113): s_{i−1}, ṡ_{i−1} of the input and s_i, ṡ_i of the
+    output, one group each."""
     from adherent_lite.mann.features import HEAD_LAYOUT, LAYOUT
 
     layouts = {layout.input_size: layout for layout in (LAYOUT, HEAD_LAYOUT)}
     if input_size not in layouts:
         raise ValueError(f"input_size must be {LAYOUT.input_size} or {HEAD_LAYOUT.input_size}; got {input_size}")
-    x = layouts[input_size].x
-    return np.r_[np.arange(input_size)[x["s_prev"]], np.arange(input_size)[x["s_dot_prev"]]]
+    layout = layouts[input_size]
+    cols = lambda block, n: np.arange(n)[block].tolist()
+    return {"x_std_groups": [cols(layout.x[b], layout.input_size) for b in ("s_prev", "s_dot_prev")],
+            "y_std_groups": [cols(layout.y[b], layout.output_size) for b in ("s", "s_dot")]}
+
+
+def joint_state_columns(input_size: int) -> np.ndarray:
+    """Indices of s_{i−1} and ṡ_{i−1} in an input of Eq. (5.4.1) (137) or Eq. (6.3.1) (161)."""
+    return np.concatenate(joint_std_groups(input_size)["x_std_groups"])
 
 
 def _read_features(path) -> dict:
@@ -297,6 +331,9 @@ def train_mann_main(argv=None) -> int:
     parser.add_argument("--input-noise", type=float, default=0.0, metavar="SIGMA",
                         help="std (z-scored units) of the noise on the joint-state inputs s_{i-1}, s_dot_{i-1} "
                         "(default 0: the thesis' recipe; see the module docstring)")
+    parser.add_argument("--shared-joint-std", action="store_true",
+                        help="one z-score scale for all joint positions and one for all joint velocities, in "
+                        "the input and the output (default: per feature, the thesis'; see the module docstring)")
     parser.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
@@ -317,6 +354,7 @@ def train_mann_main(argv=None) -> int:
                        seed=args.seed, batch_size=args.batch_size, lr=args.lr, n_experts=args.experts,
                        progress=False if args.quiet else None, input_noise=args.input_noise,
                        noise_columns=joint_state_columns(arrays["X_train"].shape[1]),
+                       **(joint_std_groups(arrays["X_train"].shape[1]) if args.shared_joint_std else {}),
                        metadata={"data": str(args.data), "stride": stride,
                                  "initial_joints": standing_posture(arrays["X_train"]).tolist(),
                                  "command": "adherent-lite train-mann " + " ".join(argv if argv is not None
