@@ -58,7 +58,7 @@ def module_predictor(model: MANN, motion=None):
             xn = (torch.from_numpy(x.astype(np.float32)).unsqueeze(0) - model.x_mean) / model.x_std
             theta = model.gate(xn)
             y_z = motion(xn, theta)[0]
-            y = (y_z * model.y_std + model.y_mean).numpy().astype(np.float64)
+            y = model.add_residual((y_z * model.y_std + model.y_mean).numpy().astype(np.float64), x)
         return y, theta[0].numpy().astype(np.float64), y_z.numpy()
     return predict
 

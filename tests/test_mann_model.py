@@ -164,3 +164,39 @@ def test_bad_input():
         MANN(n_experts=0)
     with pytest.raises(ValueError, match="keep_prob"):
         MANN(keep_prob=0.0)
+
+
+def test_residual_outputs_add_their_input_back():
+    """With residual pairs the network models y - x on those columns: predict (and the sample
+    predictor) add x back; without, the config is the thesis' (old files load unchanged)."""
+    import torch
+
+    from adherent_lite.mann.model import SamplePredictor
+    from adherent_lite.mann.train import joint_residual, train_mann
+
+    torch.manual_seed(0)
+    plain = MANN(input_size=6, output_size=4, n_experts=2, hidden=(8,), gating_hidden=(4,))
+    assert "residual" not in plain.config
+    net = MANN(input_size=6, output_size=4, n_experts=2, hidden=(8,), gating_hidden=(4,), residual=[[1, 3], [2, 0]])
+    net.load_state_dict(plain.state_dict())
+    X = np.random.default_rng(0).normal(size=(5, 6))
+    y0, y1 = plain.predict(X), net.predict(X)
+    assert np.allclose(y1[:, [0, 3]], y0[:, [0, 3]]) and np.allclose(y1[:, 1], y0[:, 1] + X[:, 3])
+    assert np.allclose(y1[:, 2], y0[:, 2] + X[:, 0])
+    assert np.allclose(SamplePredictor(net)(X[0])[0], y1[0], atol=1e-5)
+    assert np.allclose(net.residual_target(X, y1), y0)
+    for bad in ([[4, 0]], [[0, 6]], [[1, 0], [1, 2]]):
+        with pytest.raises(ValueError, match="residual must be distinct"):
+            MANN(input_size=6, output_size=4, residual=bad)
+    # trained on y = x0 + 0.001 x1 with y the residual of x0: the network only has to learn the small part
+    rng = np.random.default_rng(1)
+    Xt = rng.normal(size=(400, 2))
+    Yt = Xt[:, :1] + 0.001 * Xt[:, 1:]
+    res = train_mann(Xt, Yt, epochs=3, n_experts=1, hidden=(8,), gating_hidden=(2,), residual=[[0, 0]])
+    assert res.y_std.numpy()[0] == pytest.approx(0.001, rel=0.1)  # the statistics are the residual's
+    assert np.abs(res.predict(Xt) - Yt).max() < 0.01
+    from adherent_lite.mann.features import LAYOUT
+
+    cols = joint_residual(137)
+    assert len(cols) == 32 and cols[0] == [LAYOUT.y["s"].start, LAYOUT.x["s_prev"].start]
+    assert cols[-1] == [LAYOUT.y["s"].stop - 1, LAYOUT.x["s_prev"].stop - 1]

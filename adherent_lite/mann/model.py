@@ -27,6 +27,15 @@ Normalization: the network itself works on z-scored features; ``x_mean``, ``x_st
 ``y_std`` are buffers saved with the weights (set from the training split, :meth:`MANN.set_normalization`)
 and :meth:`MANN.predict` applies them, so callers pass and receive physical units.
 
+Residual outputs (ours, off by default; ``residual``): for (output, input) column pairs — the
+joint positions s_i and s_{i−1} — the network and ``y_mean``/``y_std`` model the *change*
+s_i − s_{i−1} and :meth:`MANN.predict` adds s_{i−1} back, so Eq. (5.4.2)'s output is unchanged.
+Why: predicting s_i itself, the trained network's one-step error on still frames is ~0.8° on the
+worst joint per 60 Hz frame (the scale of the motion between frames: persistence does as well), and
+fed back autoregressively those errors add up to a robot that never stands still; the change
+between frames has a scale tens of times smaller, and its error with it (``mann.train`` documents
+the measurements).
+
 Dropout: keep probability 0.7 (drop 0.3) on the input of every layer of both networks, active in
 train mode only.
 
@@ -88,7 +97,8 @@ class MANN(nn.Module):
 
     def __init__(self, input_size: int = INPUT_SIZE, output_size: int = OUTPUT_SIZE, n_experts: int = 4,
                  hidden: tuple[int, ...] = (512, 512), gating_hidden: tuple[int, ...] = (32, 32),
-                 keep_prob: float = 0.7, gating_indices: tuple[int, ...] | None = None):
+                 keep_prob: float = 0.7, gating_indices: tuple[int, ...] | None = None,
+                 residual: list[tuple[int, int]] | None = None):
         super().__init__()
         self.input_size = as_count(input_size, "input_size")
         self.output_size = as_count(output_size, "output_size")
@@ -104,6 +114,16 @@ class MANN(nn.Module):
         self.config = {"input_size": self.input_size, "output_size": self.output_size, "n_experts": self.n_experts,
                        "hidden": list(hidden), "gating_hidden": list(gating_hidden), "keep_prob": keep_prob,
                        "gating_indices": None if gating_indices is None else list(gating_indices)}
+        if residual is not None:  # only when used: files of the thesis' architecture keep their config
+            pairs = np.asarray(residual, dtype=int).reshape(-1, 2)
+            if (len(pairs) == 0 or pairs[:, 0].min() < 0 or pairs[:, 0].max() >= self.output_size
+                    or pairs[:, 1].min() < 0 or pairs[:, 1].max() >= self.input_size
+                    or len(set(pairs[:, 0].tolist())) != len(pairs)):
+                raise ValueError("residual must be distinct (output column, input column) pairs within "
+                                 f"[0, {self.output_size}) x [0, {self.input_size})")
+            self.config["residual"] = pairs.tolist()
+        pairs = np.asarray(self.config.get("residual", np.zeros((0, 2))), dtype=int).reshape(-1, 2)
+        self._residual_y, self._residual_x = pairs[:, 0], pairs[:, 1]
         self.dropout = nn.Dropout(1.0 - keep_prob)
         gate_in = self.input_size if gating_indices is None else len(gating_indices)
         widths = (gate_in, *gating_hidden, self.n_experts)
@@ -160,6 +180,22 @@ class MANN(nn.Module):
                 arr = np.where(arr < min_std, 1.0 if name == "x_std" else min_std, arr)
             getattr(self, name).copy_(torch.from_numpy(arr.astype(np.float32)))
 
+    def residual_target(self, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        """The physical targets the network and ``y_mean``/``y_std`` model: Y with each residual output
+        column replaced by its difference from its input column (a copy; Y itself without a residual)."""
+        if not len(self._residual_y):
+            return Y
+        Y = np.array(Y, dtype=float)
+        Y[:, self._residual_y] -= X[:, self._residual_x]
+        return Y
+
+    def add_residual(self, y: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`residual_target` on physical outputs y (N, output_size) or (output_size,)
+        for inputs x of the same rows, in place; returns y."""
+        if len(self._residual_y):
+            y[..., self._residual_y] += x[..., self._residual_x]
+        return y
+
     def normalize_x(self, X: np.ndarray) -> torch.Tensor:
         """z-scored float32 tensor of a checked (N, input_size) array of physical inputs."""
         return (torch.from_numpy(check_features(X, self.input_size, "X").astype(np.float32)) - self.x_mean) / self.x_std
@@ -180,6 +216,7 @@ class MANN(nn.Module):
         finally:
             self.train(was_training)
         y, theta = y.numpy().astype(np.float64), theta.numpy().astype(np.float64)
+        self.add_residual(y, np.asarray(X, dtype=np.float64))
         if single:
             y, theta = y[0], theta[0]
         return (y, theta) if return_blending else y
@@ -254,7 +291,8 @@ class SamplePredictor:
             h = theta @ ((weight @ h).reshape(k, out) + bias)
             if i < last:
                 h = _elu(h)
-        return (h * self._y_std + self._y_mean).astype(np.float64), theta.astype(np.float64), h
+        y = self.model.add_residual((h * self._y_std + self._y_mean).astype(np.float64), x)
+        return y, theta.astype(np.float64), h
 
 
 def _elu(h: np.ndarray) -> np.ndarray:

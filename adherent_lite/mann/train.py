@@ -190,7 +190,8 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
         raise FileNotFoundError(f"resume=True needs a checkpoint; {ckpt_path} does not exist")
     with _seeded_torch(seed):
         model = MANN(input_size=X_train.shape[1], output_size=Y_train.shape[1], **architecture)
-        model.set_normalization(*normalization(X_train, Y_train, groups.get("x_std_groups", ()),
+        Y_fit = model.residual_target(X_train, Y_train)  # Y itself unless the architecture has residual outputs
+        model.set_normalization(*normalization(X_train, Y_fit, groups.get("x_std_groups", ()),
                                                groups.get("y_std_groups", ())))
         optimizer = make_optimizer(model, lr, weight_decay)
         scheduler = make_scheduler(optimizer, T_0, T_mult)
@@ -208,10 +209,10 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
             rng.bit_generator.state = ckpt["numpy_rng"]
             torch.set_rng_state(ckpt["torch_rng"])
         x = (torch.from_numpy(X_train.astype(np.float32)) - model.x_mean) / model.x_std
-        y = (torch.from_numpy(Y_train.astype(np.float32)) - model.y_mean) / model.y_std
+        y = (torch.from_numpy(Y_fit.astype(np.float32)) - model.y_mean) / model.y_std
         if has_val:
             xv = (torch.from_numpy(X_val.astype(np.float32)) - model.x_mean) / model.x_std
-            yv = (torch.from_numpy(Y_val.astype(np.float32)) - model.y_mean) / model.y_std
+            yv = (torch.from_numpy(model.residual_target(X_val, Y_val).astype(np.float32)) - model.y_mean) / model.y_std
         n_batches = -(-x.shape[0] // batch_size)
         noisy = torch.from_numpy(columns) if input_noise > 0 else None
         for epoch in range(history.epochs, epochs):
@@ -291,6 +292,13 @@ def joint_std_groups(input_size: int) -> dict:
             "y_std_groups": [cols(layout.y[b], layout.output_size) for b in ("s", "s_dot")]}
 
 
+def joint_residual(input_size: int) -> list[list[int]]:
+    """The ``residual`` pairs of :class:`~adherent_lite.mann.model.MANN` that make the network predict
+    s_i − s_{i−1}: (column of s_i in the output, column of s_{i−1} in the input), per joint."""
+    g = joint_std_groups(input_size)
+    return [[yc, xc] for yc, xc in zip(g["y_std_groups"][0], g["x_std_groups"][0])]
+
+
 def joint_state_columns(input_size: int) -> np.ndarray:
     """Indices of s_{i−1} and ṡ_{i−1} in an input of Eq. (5.4.1) (137) or Eq. (6.3.1) (161)."""
     return np.concatenate(joint_std_groups(input_size)["x_std_groups"])
@@ -334,6 +342,9 @@ def train_mann_main(argv=None) -> int:
     parser.add_argument("--shared-joint-std", action="store_true",
                         help="one z-score scale for all joint positions and one for all joint velocities, in "
                         "the input and the output (default: per feature, the thesis'; see the module docstring)")
+    parser.add_argument("--residual-joints", action="store_true",
+                        help="the network predicts the change of the joint positions s_i - s_{i-1} (default: s_i, "
+                        "the thesis'; see adherent_lite.mann.model)")
     parser.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
@@ -355,6 +366,7 @@ def train_mann_main(argv=None) -> int:
                        progress=False if args.quiet else None, input_noise=args.input_noise,
                        noise_columns=joint_state_columns(arrays["X_train"].shape[1]),
                        **(joint_std_groups(arrays["X_train"].shape[1]) if args.shared_joint_std else {}),
+                       **({"residual": joint_residual(arrays["X_train"].shape[1])} if args.residual_joints else {}),
                        metadata={"data": str(args.data), "stride": stride,
                                  "initial_joints": standing_posture(arrays["X_train"]).tolist(),
                                  "command": "adherent-lite train-mann " + " ".join(argv if argv is not None
