@@ -66,14 +66,13 @@ held stick costs a tuple comparison);
 the generated past lives in one (52, 6) array whose rows move up in place, and its P, D, V blocks
 are rotated into L with one product; Ψ blends all blocks at once; one forward-kinematics pass per
 frame gives the sole vertices, the chest (facing direction) and the head; the network runs through
-:class:`~adherent_lite.mann.model.SamplePredictor`. Measured in one run, the old and the new step
-taking turns of 25 steps on a 2-core machine shared with two or three other jobs (so: noisy, and
-slower than an idle core): upright model, stick moving at every frame 1.00 → 0.68 ms, held
-0.75 → 0.54 ms; crouching model 1.09 → 0.70 ms and 0.89 → 0.55 ms. The network is 0.3–0.37 ms of
-it, of which ~0.25 ms are its three expert matrix products alone (6 MB of float32 weights read per
-step: memory-bound, and they flush the caches the rest of the step then reloads); without the
-network a step costs ~0.1 ms with the stick held and ~0.2 ms with it moving (the desired path's
-513-point arc length). Thesis §5.5.1 reports ~3 ms per prediction on a 9th-gen i7.
+:class:`~adherent_lite.mann.model.SamplePredictor` (float32 numpy ``sgemv``: the three expert
+products of the upright network take ~0.07 ms, against ~0.2 ms through torch's kernels for one
+row). Measured in one run, the generators taking turns of 25 steps on a 2-core machine shared with
+two trainings (noisy, slower than an idle core): upright model, stick held 0.39 ms against 0.76 ms
+with the network through its modules, stick moving 0.53 against 0.90 ms (the moving stick adds the
+desired path's 513-point arc length, ~0.05 ms, and its blending); crouching model (K = 8, 12.9 MB of
+weights) 0.51 and 0.62 ms. Thesis §5.5.1 reports ~3 ms per prediction on a 9th-gen i7.
 
 The robot starts standing at the origin facing +x (the base yaw is chosen so that the facing
 direction, which the torso posture also affects, is exactly +x), with the past window at rest and
