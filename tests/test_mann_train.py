@@ -241,3 +241,19 @@ def test_shared_joint_scales():
         g = joint_std_groups(layout.input_size)
         assert [len(c) for c in g["x_std_groups"] + g["y_std_groups"]] == [32] * 4
         assert g["y_std_groups"][0][0] == layout.y["s"].start and g["x_std_groups"][1][-1] == layout.x["s_dot_prev"].stop - 1
+
+
+def test_noise_on_a_residual_input_moves_its_target():
+    """y = x0 + 0.3 x1 as a residual of x0 (the change is 0.3 x1): with noise n on x0 the target of
+    the change is 0.3 x1 - n, so the network learns to undo a perturbation: the best prediction is
+    0.3 x1 + E[x0 | x0 + n] = 0.3 x1 + (x0 + n) / 2 (unit variances), slope 1/2 in the noisy input,
+    where without noise it is 1."""
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(3000, 2))
+    Y = X[:, :1] + 0.3 * X[:, 1:]
+    arch = dict(n_experts=1, hidden=(16, 16), gating_hidden=(4,), keep_prob=1.0, residual=[[0, 0]])
+    plain = train_mann(X, Y, epochs=6, lr=3e-3, seed=0, **arch)
+    noisy = train_mann(X, Y, epochs=6, lr=3e-3, seed=0, input_noise=1.0, noise_columns=[0], **arch)
+    g = np.column_stack([np.linspace(-1, 1, 21), np.zeros(21)])
+    assert np.polyfit(g[:, 0], plain.predict(g)[:, 0], 1)[0] == pytest.approx(1.0, abs=0.05)
+    assert np.polyfit(g[:, 0], noisy.predict(g)[:, 0], 1)[0] == pytest.approx(0.5, abs=0.1)

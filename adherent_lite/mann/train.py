@@ -26,7 +26,11 @@ epochs with T_mul = 2, minibatches of 32 random samples, 150 epochs, dropout kee
   N(0, σ²) noise, in z-scored units, on the chosen input columns (``adherent-lite train-mann
   --input-noise`` picks the joint state s_{i−1}, ṡ_{i−1}), the targets stay clean: the network
   learns to map a nearby state to the data's next one (denoising; the noise is part of a
-  checkpoint, so a resume must use the same).
+  checkpoint, so a resume must use the same). With residual joint outputs (``mann.model``) the
+  target change is measured from the noisy posture, s_i − (s_{i−1} + n): the network learns to
+  take a perturbed posture back to the data's next one. (Residual outputs without noise drift: the
+  network never saw a posture off the data, so its small errors add up; measured: the knees
+  folded to −120° within 8 s of slow walking.)
 * **Shared joint scales (ours, off by default).** z-scoring each feature by its own std makes a
   joint the synthetic data barely moves (the neck: std 0.3°) a giant in the loss and in the input:
   a held-out real CMU clip, whose neck moves 10°, arrives 30–70 std away and the network's output is
@@ -215,6 +219,16 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
             yv = (torch.from_numpy(model.residual_target(X_val, Y_val).astype(np.float32)) - model.y_mean) / model.y_std
         n_batches = -(-x.shape[0] // batch_size)
         noisy = torch.from_numpy(columns) if input_noise > 0 else None
+        # a residual output measures its change from the input the network sees: with noise on that
+        # input, from the noisy value, so y_z of the output moves by -noise_z * x_std / y_std
+        shift = None
+        if noisy is not None:
+            pairs = np.asarray(model.config.get("residual", np.zeros((0, 2))), dtype=int).reshape(-1, 2)
+            where = {int(c): i for i, c in enumerate(columns)}
+            pairs = np.array([p for p in pairs if p[1] in where], dtype=int).reshape(-1, 2)
+            if len(pairs):
+                shift = (torch.from_numpy(pairs[:, 0]), torch.tensor([where[int(c)] for c in pairs[:, 1]]),
+                         model.x_std[pairs[:, 1]] / model.y_std[pairs[:, 0]])
         for epoch in range(history.epochs, epochs):
             start = time.perf_counter()
             model.train()
@@ -225,10 +239,13 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
             for b in bar:
                 idx = order[b * batch_size:(b + 1) * batch_size]
                 optimizer.zero_grad(set_to_none=True)
-                xb = x[idx]
+                xb, yb = x[idx], y[idx]
                 if noisy is not None:
-                    xb[:, noisy] += input_noise * torch.randn(len(idx), len(noisy))
-                loss = torch.mean((model(xb) - y[idx]) ** 2)
+                    noise = input_noise * torch.randn(len(idx), len(noisy))
+                    xb[:, noisy] += noise
+                    if shift is not None:
+                        yb[:, shift[0]] -= noise[:, shift[1]] * shift[2]
+                loss = torch.mean((model(xb) - yb) ** 2)
                 loss.backward()
                 optimizer.step()
                 scheduler.step(epoch + (b + 1) / n_batches)
