@@ -24,7 +24,7 @@ epochs with T_mul = 2, minibatches of 32 random samples, 150 epochs, dropout kee
   to pull a perturbed state back (the synthetic data's standing is perfectly still: one point that
   a slightly wrong prediction leaves for good). With ``input_noise`` σ > 0 every minibatch gets
   N(0, σ²) noise, in z-scored units, on the chosen input columns (``adherent-lite train-mann
-  --input-noise`` picks the joint state s_{i−1}, ṡ_{i−1}), the targets stay clean: the network
+  --input-noise SIGMA --noise-on joints|all``: the joint state s_{i−1}, ṡ_{i−1} or every input), the targets stay clean: the network
   learns to map a nearby state to the data's next one (denoising; the noise is part of a
   checkpoint, so a resume must use the same). With residual joint outputs (``mann.model``) the
   target change is measured from the noisy posture, s_i − (s_{i−1} + n): the network learns to
@@ -354,8 +354,10 @@ def train_mann_main(argv=None) -> int:
                         "are near-duplicates)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--input-noise", type=float, default=0.0, metavar="SIGMA",
-                        help="std (z-scored units) of the noise on the joint-state inputs s_{i-1}, s_dot_{i-1} "
+                        help="std (z-scored units) of the noise on the inputs chosen by --noise-on "
                         "(default 0: the thesis' recipe; see the module docstring)")
+    parser.add_argument("--noise-on", choices=("joints", "all"), default="joints",
+                        help="the inputs --input-noise perturbs: the joint state s_{i-1}, s_dot_{i-1}, or every input")
     parser.add_argument("--shared-joint-std", action="store_true",
                         help="one z-score scale for all joint positions and one for all joint velocities, in "
                         "the input and the output (default: per feature, the thesis'; see the module docstring)")
@@ -381,7 +383,7 @@ def train_mann_main(argv=None) -> int:
                        arrays.get("Y_test"), epochs=args.epochs, out_dir=args.out, resume=args.resume,
                        seed=args.seed, batch_size=args.batch_size, lr=args.lr, n_experts=args.experts,
                        progress=False if args.quiet else None, input_noise=args.input_noise,
-                       noise_columns=joint_state_columns(arrays["X_train"].shape[1]),
+                       noise_columns=joint_state_columns(arrays["X_train"].shape[1]) if args.noise_on == "joints" else None,
                        **(joint_std_groups(arrays["X_train"].shape[1]) if args.shared_joint_std else {}),
                        **({"residual": joint_residual(arrays["X_train"].shape[1])} if args.residual_joints else {}),
                        metadata={"data": str(args.data), "stride": stride,
