@@ -24,7 +24,8 @@ epochs with T_mul = 2, minibatches of 32 random samples, 150 epochs, dropout kee
   to pull a perturbed state back (the synthetic data's standing is perfectly still: one point that
   a slightly wrong prediction leaves for good). With ``input_noise`` σ > 0 every minibatch gets
   N(0, σ²) noise, in z-scored units, on the chosen input columns (``adherent-lite train-mann
-  --input-noise SIGMA --noise-on joints|all``: the joint state s_{i−1}, ṡ_{i−1} or every input), the targets stay clean: the network
+  --input-noise SIGMA --noise-on joints|velocities|all``: the joint state s_{i−1}, ṡ_{i−1}, the
+  velocities ṡ_{i−1} alone, or every input), the targets stay clean: the network
   learns to map a nearby state to the data's next one (denoising; the noise is part of a
   checkpoint, so a resume must use the same). With residual joint outputs (``mann.model``) the
   target change is measured from the noisy posture, s_i − (s_{i−1} + n): the network learns to
@@ -321,6 +322,15 @@ def joint_state_columns(input_size: int) -> np.ndarray:
     return np.concatenate(joint_std_groups(input_size)["x_std_groups"])
 
 
+def noise_columns(which: str, input_size: int) -> np.ndarray | None:
+    """The input columns ``train-mann --noise-on`` perturbs: ``"joints"`` s_{i−1} and ṡ_{i−1},
+    ``"velocities"`` ṡ_{i−1}, ``"all"`` every input (None)."""
+    if which == "all":
+        return None
+    groups = joint_std_groups(input_size)["x_std_groups"]
+    return np.concatenate(groups) if which == "joints" else np.asarray(groups[1])
+
+
 def _read_features(path) -> dict:
     """X_train, Y_train (and X_test, Y_test when present) from a features file or a MannDataset file."""
     with np.load(path) as data:
@@ -356,8 +366,9 @@ def train_mann_main(argv=None) -> int:
     parser.add_argument("--input-noise", type=float, default=0.0, metavar="SIGMA",
                         help="std (z-scored units) of the noise on the inputs chosen by --noise-on "
                         "(default 0: the thesis' recipe; see the module docstring)")
-    parser.add_argument("--noise-on", choices=("joints", "all"), default="joints",
-                        help="the inputs --input-noise perturbs: the joint state s_{i-1}, s_dot_{i-1}, or every input")
+    parser.add_argument("--noise-on", choices=("joints", "velocities", "all"), default="joints",
+                        help="the inputs --input-noise perturbs: the joint state s_{i-1}, s_dot_{i-1}, the joint "
+                        "velocities s_dot_{i-1} only, or every input")
     parser.add_argument("--shared-joint-std", action="store_true",
                         help="one z-score scale for all joint positions and one for all joint velocities, in "
                         "the input and the output (default: per feature, the thesis'; see the module docstring)")
@@ -383,7 +394,7 @@ def train_mann_main(argv=None) -> int:
                        arrays.get("Y_test"), epochs=args.epochs, out_dir=args.out, resume=args.resume,
                        seed=args.seed, batch_size=args.batch_size, lr=args.lr, n_experts=args.experts,
                        progress=False if args.quiet else None, input_noise=args.input_noise,
-                       noise_columns=joint_state_columns(arrays["X_train"].shape[1]) if args.noise_on == "joints" else None,
+                       noise_columns=noise_columns(args.noise_on, arrays["X_train"].shape[1]),
                        **(joint_std_groups(arrays["X_train"].shape[1]) if args.shared_joint_std else {}),
                        **({"residual": joint_residual(arrays["X_train"].shape[1])} if args.residual_joints else {}),
                        metadata={"data": str(args.data), "stride": stride,
