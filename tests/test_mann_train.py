@@ -218,6 +218,11 @@ def test_joint_state_columns():
         assert len(cols) == 64 and cols[0] == layout.x["s_prev"].start and cols[-1] == layout.x["s_dot_prev"].stop - 1
     with pytest.raises(ValueError, match="input_size must be 137 or 161"):
         joint_state_columns(100)
+    from adherent_lite.mann.train import noise_columns
+
+    assert noise_columns("all", 137) is None
+    assert np.array_equal(noise_columns("joints", 137), joint_state_columns(137))
+    assert np.array_equal(noise_columns("velocities", 161), np.arange(161)[HEAD_LAYOUT.x["s_dot_prev"]])
 
 
 def test_shared_joint_scales():
