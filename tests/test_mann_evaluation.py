@@ -134,3 +134,35 @@ def test_stop_metrics_of_a_known_deceleration():
     assert np.isnan(stop_metrics(never, 3.0, robot)["settle_s"])
     with pytest.raises(ValueError, match="at least 1 s before the end"):
         stop_metrics(traj, 5.5, robot)
+
+
+def test_input_swap_with_a_model_of_known_dependence():
+    """A stand-in model whose joint velocities copy the input's and whose future path copies the
+    desired future: swapping the joint state moves only the speed, swapping the future only the path."""
+    from adherent_lite.mann.evaluation import SWAP_GROUPS, input_swap
+    from adherent_lite.mann.features import CURRENT
+
+    class Copy:
+        input_size, output_size = 137, 101
+
+        def predict(self, X):
+            Y = np.zeros((len(X), 101))
+            Y[:, LAYOUT.y["s_dot"]] = X[:, LAYOUT.x["s_dot_prev"]]
+            P = LAYOUT.points(X[:, LAYOUT.x["P"]])[:, CURRENT + 1:]
+            Y[:, LAYOUT.y["P"]] = LAYOUT.flatten(P)
+            return Y
+
+    rng = np.random.default_rng(0)
+    base, donor = np.zeros((10, 137)), np.zeros((10, 137))
+    donor[:, LAYOUT.x["s_dot_prev"]] = rng.normal(size=(10, 32))
+    P = np.zeros((10, 12, 2))
+    P[:, CURRENT + 1:, 0] = np.linspace(0.1, 0.6, 6)
+    donor[:, LAYOUT.x["P"]] = LAYOUT.flatten(P)
+    r = input_swap(Copy(), base, donor)
+    speed = np.linalg.norm(donor[:, LAYOUT.x["s_dot_prev"]], axis=1).mean()
+    assert set(r) == {"base", "donor", *SWAP_GROUPS}
+    assert r["base"] == (0.0, 0.0) and r["donor"] == pytest.approx((speed, 0.6))
+    assert r["joint state"] == pytest.approx((speed, 0.0)) and r["future path"] == pytest.approx((0.0, 0.6))
+    assert r["past path"] == (0.0, 0.0)
+    with pytest.raises(ValueError, match="X_donor must have shape"):
+        input_swap(Copy(), base, donor[:5])

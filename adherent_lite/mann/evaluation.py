@@ -14,6 +14,9 @@ Taught in ``book/08_mann.ipynb``.
 * :func:`stop_test` — does the generator stop when told to (Fig. 5.10's stops): walk, release the
   stick, and measure how long the base takes to come to rest, how far it drifts and how many steps
   it takes after the release, and how often the stop detection of §5.4.1 fires.
+* :func:`input_swap` — which inputs drive the prediction: rows of one kind (e.g. standing) with one
+  group of inputs (past path, desired future path, joint state) taken from rows of another kind
+  (e.g. walking), and how much the predicted joint speed and future path move.
 * :func:`footstep_displacement` — our reading of the "mean footstep displacement from the desired
   motion direction" of Figs. 5.6–5.9: for each foot, the line through its first footstep along the
   commanded (world) direction; the mean distance of that foot's later footsteps from it. (A line per
@@ -245,6 +248,50 @@ def stop_metrics(trajectory, release: float, robot=None) -> dict:
             "steps_after": int(np.sum(footsteps(trajectory, robot).times > release)),
             "stopped_fraction": float("nan") if stopped is None else float(np.mean(np.asarray(stopped, bool)[-FPS:])),
             "walked_m": float(np.hypot(*(xy[k0] - xy[min(FPS, k0)])))}
+
+
+SWAP_GROUPS = ("past path", "future path", "joint state")
+"""Input groups of :func:`input_swap`: the P, D, V points of the window up to the current one; the
+points after it and the path length l (the desired future the joystick sets); s_{i−1} and ṡ_{i−1}."""
+
+
+def _swap_columns(layout) -> dict[str, np.ndarray]:
+    from adherent_lite.mann.features import CURRENT
+
+    past, future = [], []
+    for block in ("P", "D", "V"):
+        cols = np.arange(layout.x[block].start, layout.x[block].stop).reshape(2, -1)  # [axis, point]
+        past += cols[:, :CURRENT + 1].ravel().tolist()
+        future += cols[:, CURRENT + 1:].ravel().tolist()
+    future += list(range(layout.x["l"].start, layout.x["l"].stop))
+    joints = list(range(layout.x["s_prev"].start, layout.x["s_dot_prev"].stop))
+    return dict(zip(SWAP_GROUPS, (np.array(past), np.array(future), np.array(joints))))
+
+
+def input_swap(model, X_base, X_donor) -> dict:
+    """For paired rows of physical inputs X_base and X_donor (N, input_size), the mean predicted
+    joint speed ‖ṡ_i‖ [rad/s] and mean distance of the last predicted future path point [m]: of the
+    base rows, of the donor rows, and of the base rows with each of :data:`SWAP_GROUPS` taken from
+    the donor rows. E.g. standing rows with the joint state of walking rows: if the joint speed
+    jumps to walking's while the future path stays still, the joint state, not the desired path,
+    drives the joints. Returns ``{"base": (speed, path), "donor": ..., "<group>": ...}``."""
+    from adherent_lite.mann.features import HEAD_LAYOUT, LAYOUT
+
+    layout = HEAD_LAYOUT if model.input_size == HEAD_LAYOUT.input_size else LAYOUT
+    X_base = as_array(X_base, ("n", layout.input_size), "X_base")
+    X_donor = as_array(X_donor, X_base.shape, "X_donor")
+
+    def response(X):
+        Y = model.predict(X)
+        path = layout.points(Y[:, layout.y["P"]])[:, -1]
+        return float(np.linalg.norm(Y[:, layout.y["s_dot"]], axis=1).mean()), float(np.hypot(*path.T).mean())
+
+    out = {"base": response(X_base), "donor": response(X_donor)}
+    for group, cols in _swap_columns(layout).items():
+        X = X_base.copy()
+        X[:, cols] = X_donor[:, cols]
+        out[group] = response(X)
+    return out
 
 
 def crouch_report(model, duration: float = 10.0, transition_script=None, robot=None) -> dict:
