@@ -59,6 +59,27 @@ frames already has the base shuffling (0.18 m/s over 1/6 s). In a longer script 
 steering, sideways, backwards, slowly, with stops) it fired once while moving: one frame of a
 commanded steering walk at 0.13 m/s (‖Δy‖ 0.042); z-scored never.
 
+**Why the model does not stop, and what did not fix it** (measured; the stop notes chapter 8 cites).
+:func:`~adherent_lite.mann.evaluation.input_swap` on held-out standing frames: given the joint
+state of walking frames, the shipped network predicts a joint speed of 4.9 rad/s (walking frames:
+5.7, standing: 0.18); given their desired future path instead, 0.58 rad/s (while its predicted
+path moves as walking's, 0.53 of 0.65 m). At 60 Hz the next posture follows from s_{i−1}, ṡ_{i−1},
+so one-step training never needs the desired path to predict the joints, and in the loop the
+joint state keeps the gait going. Even driven by a recorded clip's own future path through its
+stops (four stops of the version 2 synthetic forward clip of seed 0), the network keeps walking at
+0.35–0.46 m/s in the last second of a 4 s stop, and at 0.31–0.48 m/s with the whole future window
+taken from the data (no blending with its own prediction). The first dataset was part of the
+cause — with 1.5–3 s stops fewer than 0.01 % of its 2 s windows were still — but not all of it: on the clips of ``mocap.synth`` version 2 (3–6 s
+stops, 5 % of the windows still), 10-epoch models trained four ways still kept stepping after
+release (``mann.evaluation.stop_test``, 6 s after 4 s of walking, none came to rest): the thesis'
+recipe (drift 0.26–1.0 m; also its one-step error on still frames is 0.8° on the worst joint per
+frame, as large as the motion between frames), residual joint outputs (``mann.model``; the
+posture drifted until the knees folded to −120°), residual outputs with noise 0.1 on the joint
+state (walks at half the speed, still steps), and noise of std 1 on the joint velocities
+(``mann.train``; at epoch 3 it still walked at 0.35–0.5 m/s 3 s into the recorded stops). The
+next things to try: noise of that size for a full training, scheduled sampling (training on the
+network's own rollouts), and a standing posture with sway in the synthetic data.
+
 **Cost of a step** (goal ≤ 0.5 ms on one core; ``benchmarks/bench_mann.py``). The step gives the
 same numbers, bit for bit, as the loop written plainly (kept in ``tests/test_mann_generator.py``),
 with less work around the network: the joystick is processed only when its reading changes (a
