@@ -69,13 +69,14 @@ joint state keeps the gait going. Even driven by a recorded clip's own future pa
 stops (four stops of the version 2 synthetic forward clip of seed 0), the network keeps walking at
 0.35–0.46 m/s in the last second of a 4 s stop, and at 0.31–0.48 m/s with the whole future window
 taken from the data (no blending with its own prediction). The first dataset was part of the
-cause — with 1.5–3 s stops fewer than 0.01 % of its 2 s windows were still — but not all of it: on the clips of ``mocap.synth`` version 2 (3–6 s
-stops, 5 % of the windows still), 10-epoch models trained four ways still kept stepping after
-release (``mann.evaluation.stop_test``, 6 s after 4 s of walking, none came to rest): the thesis'
-recipe (drift 0.26–1.0 m; also its one-step error on still frames is 0.8° on the worst joint per
-frame, as large as the motion between frames), residual joint outputs (``mann.model``; the
-posture drifted until the knees folded to −120°), residual outputs with noise 0.1 on the joint
-state (walks at half the speed, still steps), and noise of std 1 on the joint velocities
+cause — with 1.5–3 s stops fewer than 0.01 % of its 2 s windows were still — but not all of it:
+on the clips of ``mocap.synth`` version 2 (3–6 s stops, 5 % of the windows still), models
+trained four ways still kept stepping after release (``mann.evaluation.stop_test``, 6 s after 4 s
+of walking: none came to rest): the thesis' recipe, 10 epochs (drift 0.26–1.0 m; its one-step
+error on still frames is 0.8° on the worst joint per frame, as large as the motion between
+frames), residual joint outputs (``mann.model``, 6 epochs: the posture drifted until the knees
+folded to −120°), residual outputs with noise 0.1 on the joint state (``mann.train``, 5 epochs:
+walks at half the speed, still steps), and noise of std 1 on the joint velocities
 (``mann.train``; at epoch 3 it still walked at 0.35–0.5 m/s 3 s into the recorded stops). The
 next things to try: noise of that size for a full training, scheduled sampling (training on the
 network's own rollouts), and a standing posture with sway in the synthetic data.
