@@ -172,7 +172,8 @@ def test_residual_outputs_add_their_input_back():
     import torch
 
     from adherent_lite.mann.model import SamplePredictor
-    from adherent_lite.mann.train import joint_residual, train_mann
+    from adherent_lite.mann.columns import joint_residual
+    from adherent_lite.mann.train import train_mann
 
     torch.manual_seed(0)
     plain = MANN(input_size=6, output_size=4, n_experts=2, hidden=(8,), gating_hidden=(4,))

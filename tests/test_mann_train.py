@@ -211,14 +211,14 @@ def test_input_noise_denoises_only_the_chosen_columns(tmp_path):
 
 def test_joint_state_columns():
     from adherent_lite.mann.features import HEAD_LAYOUT, LAYOUT
-    from adherent_lite.mann.train import joint_state_columns
+    from adherent_lite.mann.columns import joint_state_columns
 
     for layout in (LAYOUT, HEAD_LAYOUT):
         cols = joint_state_columns(layout.input_size)
         assert len(cols) == 64 and cols[0] == layout.x["s_prev"].start and cols[-1] == layout.x["s_dot_prev"].stop - 1
     with pytest.raises(ValueError, match="input_size must be 137 or 161"):
         joint_state_columns(100)
-    from adherent_lite.mann.train import noise_columns
+    from adherent_lite.mann.columns import noise_columns
 
     assert noise_columns("all", 137) is None
     assert np.array_equal(noise_columns("joints", 137), joint_state_columns(137))
@@ -229,7 +229,7 @@ def test_shared_joint_scales():
     """normalization with groups: each group's std is its mean std, other columns keep their own; the
     CLI groups are the joint blocks of the input and the output; train_mann stores them and uses them."""
     from adherent_lite.mann.features import HEAD_LAYOUT, LAYOUT
-    from adherent_lite.mann.train import joint_std_groups
+    from adherent_lite.mann.columns import joint_std_groups
 
     rng = np.random.default_rng(0)
     X = rng.normal(size=(500, 4)) * [1.0, 2.0, 4.0, 8.0]

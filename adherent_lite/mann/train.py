@@ -295,42 +295,6 @@ def standing_posture(X) -> np.ndarray:
     return np.median(X[still if still.any() else slice(None), layout.x["s_prev"]], axis=0)
 
 
-def joint_std_groups(input_size: int) -> dict:
-    """``x_std_groups`` and ``y_std_groups`` of :func:`train_mann` for Eq. (5.4.1)/(5.4.2) features
-    (137 → 101) or the crouching ones (161 → 113): s_{i−1}, ṡ_{i−1} of the input and s_i, ṡ_i of the
-    output, one group each."""
-    from adherent_lite.mann.features import HEAD_LAYOUT, LAYOUT
-
-    layouts = {layout.input_size: layout for layout in (LAYOUT, HEAD_LAYOUT)}
-    if input_size not in layouts:
-        raise ValueError(f"input_size must be {LAYOUT.input_size} or {HEAD_LAYOUT.input_size}; got {input_size}")
-    layout = layouts[input_size]
-    cols = lambda block, n: np.arange(n)[block].tolist()
-    return {"x_std_groups": [cols(layout.x[b], layout.input_size) for b in ("s_prev", "s_dot_prev")],
-            "y_std_groups": [cols(layout.y[b], layout.output_size) for b in ("s", "s_dot")]}
-
-
-def joint_residual(input_size: int) -> list[list[int]]:
-    """The ``residual`` pairs of :class:`~adherent_lite.mann.model.MANN` that make the network predict
-    s_i − s_{i−1}: (column of s_i in the output, column of s_{i−1} in the input), per joint."""
-    g = joint_std_groups(input_size)
-    return [[yc, xc] for yc, xc in zip(g["y_std_groups"][0], g["x_std_groups"][0])]
-
-
-def joint_state_columns(input_size: int) -> np.ndarray:
-    """Indices of s_{i−1} and ṡ_{i−1} in an input of Eq. (5.4.1) (137) or Eq. (6.3.1) (161)."""
-    return np.concatenate(joint_std_groups(input_size)["x_std_groups"])
-
-
-def noise_columns(which: str, input_size: int) -> np.ndarray | None:
-    """The input columns ``train-mann --noise-on`` perturbs: ``"joints"`` s_{i−1} and ṡ_{i−1},
-    ``"velocities"`` ṡ_{i−1}, ``"all"`` every input (None)."""
-    if which == "all":
-        return None
-    groups = joint_std_groups(input_size)["x_std_groups"]
-    return np.concatenate(groups) if which == "joints" else np.asarray(groups[1])
-
-
 def _read_features(path) -> dict:
     """X_train, Y_train (and X_test, Y_test when present) from a features file or a MannDataset file."""
     with np.load(path) as data:
@@ -346,6 +310,8 @@ def train_mann_main(argv=None) -> int:
     import argparse
     import json
     import sys
+
+    from adherent_lite.mann.columns import joint_residual, joint_std_groups, noise_columns
 
     parser = argparse.ArgumentParser(prog="adherent-lite train-mann", description=train_mann_main.__doc__)
     parser.add_argument("--data", default=None, help=".npz of unnormalized Eq. 5.4.1/5.4.2 features: X_train, "
