@@ -76,10 +76,12 @@ of walking: none came to rest): the thesis' recipe, 10 epochs (drift 0.26–1.0 
 error on still frames is 0.8° on the worst joint per frame, as large as the motion between
 frames), residual joint outputs (``mann.model``, 6 epochs: the posture drifted until the knees
 folded to −120°), residual outputs with noise 0.1 on the joint state (``mann.train``, 5 epochs:
-walks at half the speed, still steps), and noise of std 1 on the joint velocities
-(``mann.train``; at epoch 3 it still walked at 0.35–0.5 m/s 3 s into the recorded stops). The
-next things to try: noise of that size for a full training, scheduled sampling (training on the
-network's own rollouts), and a standing posture with sway in the synthetic data.
+walks at half the speed, still steps), and noise of std 1 on the joint velocities (``mann.train``,
+10 epochs: 0.03 m of drift from rest at epoch 8 but 1.3 m at epoch 10, 0.28–0.46 m/s in the last
+second of the recorded stops, and ``input_swap`` still gives the joints of standing frames 6.1 of
+walking's 6.7 rad/s from the joint state alone: the posture s_{i−1} carries the gait phase). The
+next things to try: scheduled sampling (training on the network's own rollouts), noise on the
+posture too, and a standing posture with sway in the synthetic data.
 
 **Cost of a step** (goal ≤ 0.5 ms on one core; ``benchmarks/bench_mann.py``). The step gives the
 same numbers, bit for bit, as the loop written plainly (kept in ``tests/test_mann_generator.py``),
@@ -90,11 +92,12 @@ are rotated into L with one product; Ψ blends all blocks at once; one forward-k
 frame gives the sole vertices, the chest (facing direction) and the head; the network runs through
 :class:`~adherent_lite.mann.model.SamplePredictor` (float32 numpy ``sgemv``: the three expert
 products of the upright network take ~0.07 ms, against ~0.2 ms through torch's kernels for one
-row). Measured in one run, the generators taking turns of 25 steps on a 2-core machine shared with
-two trainings (noisy, slower than an idle core): upright model, stick held 0.39 ms against 0.76 ms
-with the network through its modules, stick moving 0.53 against 0.90 ms (the moving stick adds the
-desired path's 513-point arc length, ~0.05 ms, and its blending); crouching model (K = 8, 12.9 MB of
-weights) 0.51 and 0.62 ms. Thesis §5.5.1 reports ~3 ms per prediction on a 9th-gen i7.
+row). Measured in one run on a quiet 2-core machine, the generators taking turns of 25 steps:
+upright model, stick held 0.38 ms against 0.68 ms with the network through its modules, stick
+moving 0.50 against 0.81 ms (the moving stick adds the desired path's 513-point arc length and its
+blending, ~0.1 ms); crouching model (K = 8, 12.9 MB of weights) 0.46 and 0.60 ms; the network alone
+0.19 ms (z-scoring included) against 0.40 ms through the modules and 0.33 ms as ``torch.jit``.
+Thesis §5.5.1 reports ~3 ms per prediction on a 9th-gen i7.
 
 The robot starts standing at the origin facing +x (the base yaw is chosen so that the facing
 direction, which the torso posture also affects, is exactly +x), with the past window at rest and
