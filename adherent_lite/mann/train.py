@@ -38,7 +38,10 @@ epochs with T_mul = 2, minibatches of 32 random samples, 150 epochs, dropout kee
   garbage (measured: z-scored MSE 63 on the CMU test clips against 0.02 on the synthetic ones). With
   ``x_std_groups`` / ``y_std_groups`` the joint positions and the joint velocities each share one
   scale, the mean of their per-joint stds (as the PFNN code of Holden et al. 2017 does;
-  ``adherent-lite train-mann --shared-joint-std``).
+  ``adherent-lite train-mann --shared-joint-std``). Measured, 10 epochs on the same data: the
+  z-scored test MSE falls to 0.35, but the one-step joint RMSE on the held-out CMU walks does not
+  improve (7.7° and 8.9° with shared scales and velocity noise, 5.7° and 8.0° per feature;
+  persistence 1.5° and 1.2°): most of that fall is the scale itself, not generalization.
 * **Determinism.** torch runs under ``torch.random.fork_rng`` seeded from ``seed`` with one intra-op
   thread (the caller's global state is restored), the batch order comes from
   :func:`adherent_lite.checks.as_rng` (``seed``).
