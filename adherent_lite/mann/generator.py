@@ -75,7 +75,7 @@ trained four ways still kept stepping after release (``mann.evaluation.stop_test
 of walking: none came to rest): the thesis' recipe, 10 epochs (drift 0.26–1.0 m; its one-step
 error on still frames is 0.8° on the worst joint per frame, as large as the motion between
 frames), residual joint outputs (``mann.model``, 6 epochs: the posture drifted until the knees
-folded to −120°), residual outputs with noise 0.1 on the joint state (``mann.train``, 5 epochs:
+folded to −120°), residual outputs with noise 0.1 on the joint state (``mann.train``, 4 epochs:
 walks at half the speed, still steps), and noise of std 1 on the joint velocities (``mann.train``,
 10 epochs: 0.03 m of drift from rest at epoch 8 but 1.3 m at epoch 10, 0.28–0.46 m/s in the last
 second of the recorded stops, and ``input_swap`` still gives the joints of standing frames 6.1 of
