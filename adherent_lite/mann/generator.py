@@ -79,9 +79,15 @@ folded to −120°), residual outputs with noise 0.1 on the joint state (``mann.
 walks at half the speed, still steps), and noise of std 1 on the joint velocities (``mann.train``,
 10 epochs: 0.03 m of drift from rest at epoch 8 but 1.3 m at epoch 10, 0.28–0.46 m/s in the last
 second of the recorded stops, and ``input_swap`` still gives the joints of standing frames 6.1 of
-walking's 6.7 rad/s from the joint state alone: the posture s_{i−1} carries the gait phase). The
-next things to try: scheduled sampling (training on the network's own rollouts), noise on the
-posture too, and a standing posture with sway in the synthetic data.
+walking's 6.7 rad/s from the joint state alone: the posture s_{i−1} carries the gait phase). A
+crude aggregation of the network's own rollouts (DAgger-like: the generator driven by training
+clips' own future paths from each still moment on, every generated input labelled with the clip's
+output at that frame, 2 epochs of fine-tuning per round) swung from a model that stood still and
+would not walk (round 1: 0.05 m in 4 s of forward command) to one that would not stop (round 2:
+1.85 m of drift from rest): labels taken at the same time but at another gait phase contradict
+each other. Next to try: such rollouts kept short (≤ 1 s) and started from recorded states, so
+that the labels stay at the generated phase (proper scheduled sampling); noise on the posture too;
+a standing posture with sway in the synthetic data.
 
 **Cost of a step** (goal ≤ 0.5 ms on one core; ``benchmarks/bench_mann.py``). The step gives the
 same numbers, bit for bit, as the loop written plainly (kept in ``tests/test_mann_generator.py``),
