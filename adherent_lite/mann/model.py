@@ -30,11 +30,12 @@ and :meth:`MANN.predict` applies them, so callers pass and receive physical unit
 Residual outputs (ours, off by default; ``residual``): for (output, input) column pairs — the
 joint positions s_i and s_{i−1} — the network and ``y_mean``/``y_std`` model the *change*
 s_i − s_{i−1} and :meth:`MANN.predict` adds s_{i−1} back, so Eq. (5.4.2)'s output is unchanged.
-Why: predicting s_i itself, the trained network's one-step error on still frames is ~0.8° on the
-worst joint per 60 Hz frame (the scale of the motion between frames: persistence does as well), and
-fed back autoregressively those errors add up to a robot that never stands still; the change
-between frames has a scale tens of times smaller, and its error with it (``mann.train`` documents
-the measurements).
+Why we tried it: predicting s_i itself, the trained network's one-step error on still frames is
+~0.8° on the worst joint per 60 Hz frame (the scale of the motion between frames), and the change
+between frames has a scale ten times smaller (0.49° against 4.9° for the posture, shared over the
+joints). Measured: it does not make the generator stop; without input noise the posture drifts
+(the knees folded to −120° in 8 s), with noise it walks at half speed (``mann.generator``, "Why
+the model does not stop").
 
 Dropout: keep probability 0.7 (drop 0.3) on the input of every layer of both networks, active in
 train mode only.
