@@ -355,3 +355,44 @@ def test_stop_detection_with_the_shipped_model():
     assert np.all(traj.metadata["motion_direction"][1:][stopped] == 0)  # only with the stick released
     yaw = np.arctan2(-traj.base_poses[:, 1, 0], -traj.base_poses[:, 0, 0])
     assert np.all(np.diff(yaw)[stopped] == 0)
+
+
+def test_from_recording_rebuilds_the_features_of_that_frame():
+    """Started from frame k of a retargeted clip and given the clip's own future, the first input the
+    generator builds is the features' row for frame k: the past and future path (P, D, V) to the
+    current velocity (a backward difference in the generator, central in the features), the path
+    length, and the joint state s_k, which the features hold in the row of frame k + 1."""
+    from adherent_lite.mann.features import CURRENT, build_features, feature_frames
+    from adherent_lite.mann.model import load_pretrained_mann
+    from adherent_lite.mocap.synth import generate_clip
+    from adherent_lite.retarget import retarget
+    from adherent_lite.robots import icub
+
+    traj = retarget(generate_clip("mixed", 12.0, seed=3).motion, icub(), progress=False)
+    X, _ = build_features(traj)
+    frames = feature_frames(traj.n_frames)
+    model = load_pretrained_mann()
+    for k in (frames[0] + 1, frames[0] + 200, frames[-2]):
+        gen = TrajectoryGenerator.from_recording(model, traj, k)
+        row = X[k - frames[0]]
+        P, D, V = (LAYOUT.points(row[LAYOUT.x[b]])[CURRENT + 1:] for b in ("P", "D", "V"))
+        gen.step(desired=joystick.DesiredTrajectory(P, D, V, 0.0, False))
+        x = gen.last_input
+        skip = [LAYOUT.x["V"].start + CURRENT, LAYOUT.x["V"].start + 12 + CURRENT]  # current velocity, x and y
+        path = [i for i in range(LAYOUT.x["P"].start, LAYOUT.x["l"].stop) if i not in skip]
+        np.testing.assert_allclose(x[path], row[path], atol=1e-9)
+        nxt = X[k - frames[0] + 1]
+        for b in ("s_prev", "s_dot_prev"):
+            np.testing.assert_allclose(x[LAYOUT.x[b]], nxt[LAYOUT.x[b]], atol=1e-12)
+        assert np.allclose(gen.states[0].base_pose[:2, 3], traj.base_poses[k, :2, 3])
+    with pytest.raises(ValueError, match="frame must have a full feature window"):
+        TrajectoryGenerator.from_recording(model, traj, frames[0])
+    # with the head block: the generated past head features are the recording's too
+    from adherent_lite.mann.features import HEAD_LAYOUT
+
+    Xh, _ = build_features(traj, head=True)
+    k = frames[0] + 100
+    gen = TrajectoryGenerator.from_recording(_head_model(), traj, k)
+    gen.step((0.0, 0.0), (1.0, 0.0))
+    H = HEAD_LAYOUT.points(gen.last_input[HEAD_LAYOUT.x["H"]])[:CURRENT + 1]
+    np.testing.assert_allclose(H, HEAD_LAYOUT.points(Xh[k - frames[0], HEAD_LAYOUT.x["H"]])[:CURRENT + 1], atol=1e-9)

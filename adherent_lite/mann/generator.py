@@ -286,6 +286,49 @@ class TrajectoryGenerator:
         self._record(0.0, R, position, s0, np.zeros_like(s0), np.full(model.n_experts, np.nan), False,
                      np.zeros((N_FUTURE, 2)), (0.0, 0.0), (0.0, 0.0), head, False)
 
+    @classmethod
+    def from_recording(cls, model: MANN, trajectory, frame: int, robot=None, **options) -> TrajectoryGenerator:
+        """A generator whose past is a recorded 60 Hz trajectory's (e.g. a retargeted training clip)
+        up to ``frame``, the last "generated" frame: the ground positions, facing directions (and
+        head features) of its 52 frames before, the joint state at ``frame``, the base at its yaw and
+        ground position (roll and pitch dropped, as the generator's), and as the network's previous
+        future prediction the recording's own future at ``frame``. The next :meth:`step` then builds
+        the input the features of that frame hold (to the current velocity, which the generator
+        takes as a backward difference: tested), so rollouts can start anywhere in a clip (e.g. to
+        train on the network's own short rollouts). ``frame`` must have a full feature window
+        (:func:`~adherent_lite.mann.features.feature_frames`); ``options`` go to the constructor."""
+        from adherent_lite.mann.features import build_features, chest_rotations, facing_directions, feature_frames
+
+        gen = cls(model, robot=robot, **options)
+        crouching = gen.crouching
+        X, _ = build_features(trajectory, gen.robot, head=crouching)
+        frames = feature_frames(trajectory.n_frames)
+        frame = int(frame)
+        if not frames[0] < frame <= frames[-1]:  # and a frame before the window, for its first velocity
+            raise ValueError(f"frame must have a full feature window: {frames[0] + 1} … {frames[-1]} for this "
+                             f"trajectory of {trajectory.n_frames} frames; got {frame}")
+        H, S, S_dot = trajectory.base_poses, trajectory.joint_positions, trajectory.joint_velocities
+        rows = np.arange(frame - N_HISTORY + 1, frame + 1)
+        facing = facing_directions(H[rows, :3, :3], chest_rotations(H[rows], S[rows], gen.robot))
+        M = H[frame, :3, :3] @ BASE_UPRIGHT.T
+        gen._yaw = float(np.arctan2(M[1, 0], M[0, 0]))
+        R = _base_rotation(gen._yaw)
+        position = gen._base.start(R, S[frame], H[frame, :2, 3])
+        gen._history[:, :2], gen._history[:, 2:4] = H[rows, :2, 3], facing
+        if crouching:
+            from adherent_lite.mann.head import head_features
+
+            gen._history[:, 4:6] = head_features(trajectory, gen.robot)[rows]
+        x = X[frame - frames[0]]
+        gen._future = np.array([gen.layout.points(x[gen.layout.x[b]])[CURRENT + 1:] for b in gen._blocks])
+        gen._facing_now = facing[-1].copy()
+        gen._joints = (S[frame].copy(), S_dot[frame].copy())
+        head = gen._head_position(R, position)
+        gen._frames, gen._inputs = [], []
+        gen._record(0.0, R, position, S[frame].copy(), S_dot[frame].copy(), np.full(model.n_experts, np.nan), False,
+                    np.zeros((N_FUTURE, 2)), (0.0, 0.0), (0.0, 0.0), head, False)
+        return gen
+
     # -- kinematics ----------------------------------------------------------------------------------
     def _facing(self, R_base, s=None) -> np.ndarray:
         """World facing direction of base orientation R_base and joints s (§5.4.1); s=None reuses
