@@ -85,9 +85,13 @@ clips' own future paths from each still moment on, every generated input labelle
 output at that frame, 2 epochs of fine-tuning per round) swung from a model that stood still and
 would not walk (round 1: 0.05 m in 4 s of forward command) to one that would not stop (round 2:
 1.85 m of drift from rest): labels taken at the same time but at another gait phase contradict
-each other. Next to try: such rollouts kept short (≤ 1 s) and started from recorded states, so
-that the labels stay at the generated phase (proper scheduled sampling); noise on the posture too;
-a standing posture with sway in the synthetic data.
+each other. Short rollouts started from recorded states (:meth:`TrajectoryGenerator.from_recording`,
+0.5 s from 2000 random training frames, each input labelled with the next feature row's outputs,
+two rounds) made it worse: chattering side-steps (83–103 footsteps in 10 s) and 0.9 m of drift
+from rest. A suspect: the one-frame offset between this loop's window (centred on the frame of
+s_{i−1}) and the features' (one frame later), which makes such labels contradict the training
+pairs. Next to try: that offset removed, then scheduled sampling again; noise on the posture; a
+standing posture with sway in the synthetic data.
 
 **Cost of a step** (goal ≤ 0.5 ms on one core; ``benchmarks/bench_mann.py``). The step gives the
 same numbers, bit for bit, as the loop written plainly (kept in ``tests/test_mann_generator.py``),
