@@ -174,19 +174,25 @@ def test_generated_head_means_match_compare_head_on_the_selected_frames():
         generated_head(gen)
 
 
+def _tiny_run(folder, rng, sizes, rows=16, **architecture):
+    """A one-epoch MANN of the given (input, output) sizes saved as a training run, folder/mann.pt."""
+    from adherent_lite.mann.train import train_mann
+
+    model = train_mann(rng.normal(size=(rows, sizes[0])), rng.normal(size=(rows, sizes[1])), epochs=1,
+                       hidden=(8, 8), gating_hidden=(4, 4), progress=False, **architecture)
+    folder.mkdir()
+    model.save(folder / "mann.pt", metadata=model.metadata)
+    return folder
+
+
 def test_release_stores_the_button_targets_the_tables_and_the_k_comparison(tmp_path, monkeypatch):
     import adherent_lite.mann.evaluation as evaluation
     from adherent_lite.mann.model import load_mann
     from adherent_lite.mann.release import release_crouching
-    from adherent_lite.mann.train import train_mann
 
     rng = np.random.default_rng(0)
     for k in (2, 3):
-        X = rng.normal(size=(64, HEAD_LAYOUT.input_size))
-        Y = rng.normal(size=(64, HEAD_LAYOUT.output_size))
-        model = train_mann(X, Y, epochs=1, n_experts=k, hidden=(8, 8), gating_hidden=(4, 4), progress=False)
-        (tmp_path / f"k{k}").mkdir()
-        model.save(tmp_path / f"k{k}" / "mann.pt", metadata=model.metadata)
+        _tiny_run(tmp_path / f"k{k}", rng, (HEAD_LAYOUT.input_size, HEAD_LAYOUT.output_size), rows=64, n_experts=k)
 
     class Dataset:  # the two methods release_crouching reads
         def head_targets(self):
@@ -215,40 +221,30 @@ def test_release_stores_the_button_targets_the_tables_and_the_k_comparison(tmp_p
     assert np.allclose(HeadTargets(**meta["head_targets"]).crouched, [-0.14, 0.71])
     assert set(meta["k_comparison"]) == {"2", "3"} and meta["minutes_table"][0]["minutes"] == 3.8
     assert set(meta["k_comparison"]["3"]["directions"]) >= {"forward", "forward_crouched"}
+    upright = _tiny_run(tmp_path / "up", rng, (137, 101))
     with pytest.raises(ValueError, match="a crouching one has 161"):
-        upright = train_mann(rng.normal(size=(16, 137)), rng.normal(size=(16, 101)), epochs=1, hidden=(8, 8),
-                             gating_hidden=(4, 4), progress=False)
-        (tmp_path / "up").mkdir()
-        upright.save(tmp_path / "up" / "mann.pt", metadata=upright.metadata)
-        release_crouching(tmp_path / "up", tmp_path / "bad.pt", dataset=Dataset())
+        release_crouching(upright, tmp_path / "bad.pt", dataset=Dataset())
 
 
 def test_upright_release_stores_the_axes_the_table_and_the_stop_report(tmp_path):
-    from adherent_lite.mann.evaluation import stop_test
     from adherent_lite.mann.model import load_mann
     from adherent_lite.mann.release import JOYSTICK_AXES, STOP_TESTS, release_upright
-    from adherent_lite.mann.train import train_mann
+    from adherent_lite.mann.stopping import stop_test
 
     rng = np.random.default_rng(0)
-    model = train_mann(rng.normal(size=(64, 137)), rng.normal(size=(64, 101)), epochs=1, hidden=(8, 8),
-                       gating_hidden=(4, 4), progress=False)
-    (tmp_path / "up").mkdir()
-    model.save(tmp_path / "up" / "mann.pt", metadata=model.metadata)
+    run = _tiny_run(tmp_path / "up", rng, (137, 101), rows=64)
 
     class Dataset:
         def minutes_table(self):
             return [{"source": "synthetic", "category": "forward", "crouched": False, "minutes": 8.2}]
 
-    meta = release_upright(tmp_path / "up", tmp_path / "out.pt", dataset=Dataset())
+    meta = release_upright(run, tmp_path / "out.pt", dataset=Dataset())
     saved = load_mann(tmp_path / "out.pt")
     assert tuple(saved.metadata["joystick_axes"]) == JOYSTICK_AXES and saved.metadata["minutes_table"][0]["minutes"] == 8.2
     assert set(meta["stop_report"]) == set(STOP_TESTS)
     direct = stop_test(saved, walk=STOP_TESTS["forward"], walk_seconds=4.0)  # the stored numbers are the test's
     for key in ("walked_m", "drift_m", "steps_after"):
         assert meta["stop_report"]["forward"][key] == pytest.approx(direct[key], abs=1e-3)
+    crouching = _tiny_run(tmp_path / "cr", rng, (161, 113))
     with pytest.raises(ValueError, match="an upright one has 137"):
-        crouching = train_mann(rng.normal(size=(16, 161)), rng.normal(size=(16, 113)), epochs=1, hidden=(8, 8),
-                               gating_hidden=(4, 4), progress=False)
-        (tmp_path / "cr").mkdir()
-        crouching.save(tmp_path / "cr" / "mann.pt", metadata=crouching.metadata)
-        release_upright(tmp_path / "cr", tmp_path / "bad.pt", dataset=Dataset())
+        release_upright(crouching, tmp_path / "bad.pt", dataset=Dataset())

@@ -111,7 +111,7 @@ def test_stop_metrics_of_a_known_deceleration():
     closed-form speed), the drift is the braking distance 0.25 m."""
     from types import SimpleNamespace
 
-    from adherent_lite.mann.evaluation import SETTLED_SPEED, stop_metrics
+    from adherent_lite.mann.stopping import SETTLED_SPEED, stop_metrics
     from adherent_lite.robots import icub
 
     robot = icub()
@@ -139,7 +139,7 @@ def test_stop_metrics_of_a_known_deceleration():
 def test_input_swap_with_a_model_of_known_dependence():
     """A stand-in model whose joint velocities copy the input's and whose future path copies the
     desired future: swapping the joint state moves only the speed, swapping the future only the path."""
-    from adherent_lite.mann.evaluation import SWAP_GROUPS, input_swap
+    from adherent_lite.mann.stopping import SWAP_GROUPS, input_swap
     from adherent_lite.mann.features import CURRENT
 
     class Copy:

@@ -11,12 +11,8 @@ Taught in ``book/08_mann.ipynb``.
   piecewise-constant joystick script.
 * :func:`footsteps` — a new footstep each time the support foot (§5.3.1) changes: the new support
   sole's ground position and yaw at that frame (support chattering between planted feet merged).
-* :func:`stop_test` — does the generator stop when told to (Fig. 5.10's stops): walk, release the
-  stick, and measure how long the base takes to come to rest, how far it drifts and how many steps
-  it takes after the release, and how often the stop detection of §5.4.1 fires.
-* :func:`input_swap` — which inputs drive the prediction: rows of one kind (e.g. standing) with one
-  group of inputs (past path, desired future path, joint state) taken from rows of another kind
-  (e.g. walking), and how much the predicted joint speed and future path move.
+* Stopping (does the generator stop when told to, and which inputs drive it):
+  :mod:`adherent_lite.mann.stopping`.
 * :func:`footstep_displacement` — our reading of the "mean footstep displacement from the desired
   motion direction" of Figs. 5.6–5.9: for each foot, the line through its first footstep along the
   commanded (world) direction; the mean distance of that foot's later footsteps from it. (A line per
@@ -34,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from adherent_lite.checks import as_array, as_positive, as_real
+from adherent_lite.checks import as_array, as_positive
 
 DIRECTIONS = {"forward": (1.0, 0.0), "backward": (-1.0, 0.0), "left": (0.0, 1.0), "right": (0.0, -1.0)}
 """The four 10 s generations of Figs. 5.6–5.9 (motion direction; facing stays forward)."""
@@ -194,103 +190,6 @@ def direction_tests(model, duration: float = 10.0, robot=None, crouch: bool = Fa
         travelled = gen.states[-1].base_pose[:2, 3] - gen.states[0].base_pose[:2, 3]
         out[name] = {"generator": gen, "footsteps": steps, "travelled_m": float(np.dot(travelled, direction)),
                      "displacement_m": footstep_displacement(steps, direction) if stepped else float("nan")}
-    return out
-
-
-SETTLED_SPEED = 0.02
-"""Base ground speed [m/s] below which :func:`stop_test` calls the robot at rest (averaged over
-0.25 s; the generated base is kinematic, so a standing robot's base is still to numerical noise)."""
-
-
-def stop_test(model, walk=(1.0, 0.0), walk_seconds: float = 4.0, stop_seconds: float = 6.0, robot=None,
-              **generator_options) -> dict:
-    """Stand 1 s, walk with motion direction ``walk`` for ``walk_seconds``, then release the stick
-    ((0, 0), facing forward) for ``stop_seconds``; :func:`stop_metrics` of the result, plus its
-    ``generator``. ``walk_seconds=0`` tests standing from rest."""
-    walk_seconds = as_positive(walk_seconds, "walk_seconds", allow_zero=True)
-    stop_seconds = as_real(stop_seconds, "stop_seconds", low=1.0)
-    release = 1.0 + walk_seconds
-    script = [(0.0, (0.0, 0.0), (1.0, 0.0))] + ([(1.0, walk, (1.0, 0.0))] if walk_seconds > 0 else [])
-    script.append((release, (0.0, 0.0), (1.0, 0.0)))
-    gen = generate(model, script, release + stop_seconds, robot=robot, **generator_options)
-    return {**stop_metrics(gen.trajectory(), release, gen.robot), "generator": gen}
-
-
-def stop_metrics(trajectory, release: float, robot=None) -> dict:
-    """How a generated (or any 60 Hz) trajectory comes to rest after the stick is released at time
-    ``release`` [s] (at least 1 s before its end): ``settle_s`` (time after the release until the
-    base's 0.25 s mean ground speed stays below :data:`SETTLED_SPEED` to the end; NaN when it never
-    does), ``drift_m`` (ground distance from the release to the end), ``final_speed`` (mean ground
-    speed over the last second [m/s]), ``steps_after`` (:func:`footsteps` after the release),
-    ``stopped_fraction`` (share of the last second's frames with the stop detection on, from
-    ``trajectory.metadata["stopped"]``; NaN without it) and ``walked_m`` (ground distance from 1 s to
-    the release)."""
-    from adherent_lite.mann.features import FPS
-
-    xy = np.asarray(trajectory.base_positions)[:, :2]
-    k0 = int(round(as_positive(release, "release") * FPS))
-    if k0 + FPS >= len(xy):
-        raise ValueError(f"release ({release} s) must be at least 1 s before the end of the trajectory "
-                         f"({(len(xy) - 1) / FPS:.2f} s)")
-    window = FPS // 4
-    speed = np.hypot(*(xy[window:] - xy[:-window]).T) * FPS / window  # mean speed of the 0.25 s ending at a frame
-    after = speed[k0 - window:]  # windows ending at the release and later
-    moving = np.flatnonzero(after >= SETTLED_SPEED)
-    if len(moving) == 0:
-        settle = 0.0
-    elif moving[-1] == len(after) - 1:
-        settle = float("nan")
-    else:
-        settle = (moving[-1] + 1) / FPS
-    stopped = trajectory.metadata.get("stopped") if trajectory.metadata else None
-    return {"settle_s": settle, "drift_m": float(np.hypot(*(xy[-1] - xy[k0]))),
-            "final_speed": float(np.hypot(*(xy[-1] - xy[-1 - FPS]))),
-            "steps_after": int(np.sum(footsteps(trajectory, robot).times > release)),
-            "stopped_fraction": float("nan") if stopped is None else float(np.mean(np.asarray(stopped, bool)[-FPS:])),
-            "walked_m": float(np.hypot(*(xy[k0] - xy[min(FPS, k0)])))}
-
-
-SWAP_GROUPS = ("past path", "future path", "joint state")
-"""Input groups of :func:`input_swap`: the P, D, V points of the window up to the current one; the
-points after it and the path length l (the desired future the joystick sets); s_{i−1} and ṡ_{i−1}."""
-
-
-def _swap_columns(layout) -> dict[str, np.ndarray]:
-    from adherent_lite.mann.features import CURRENT
-
-    past, future = [], []
-    for block in ("P", "D", "V"):
-        cols = np.arange(layout.x[block].start, layout.x[block].stop).reshape(2, -1)  # [axis, point]
-        past += cols[:, :CURRENT + 1].ravel().tolist()
-        future += cols[:, CURRENT + 1:].ravel().tolist()
-    future += list(range(layout.x["l"].start, layout.x["l"].stop))
-    joints = list(range(layout.x["s_prev"].start, layout.x["s_dot_prev"].stop))
-    return dict(zip(SWAP_GROUPS, (np.array(past), np.array(future), np.array(joints))))
-
-
-def input_swap(model, X_base, X_donor) -> dict:
-    """For paired rows of physical inputs X_base and X_donor (N, input_size), the mean predicted
-    joint speed ‖ṡ_i‖ [rad/s] and mean distance of the last predicted future path point [m]: of the
-    base rows, of the donor rows, and of the base rows with each of :data:`SWAP_GROUPS` taken from
-    the donor rows. E.g. standing rows with the joint state of walking rows: if the joint speed
-    jumps to walking's while the future path stays still, the joint state, not the desired path,
-    drives the joints. Returns ``{"base": (speed, path), "donor": ..., "<group>": ...}``."""
-    from adherent_lite.mann.features import HEAD_LAYOUT, LAYOUT
-
-    layout = HEAD_LAYOUT if model.input_size == HEAD_LAYOUT.input_size else LAYOUT
-    X_base = as_array(X_base, ("n", layout.input_size), "X_base")
-    X_donor = as_array(X_donor, X_base.shape, "X_donor")
-
-    def response(X):
-        Y = model.predict(X)
-        path = layout.points(Y[:, layout.y["P"]])[:, -1]
-        return float(np.linalg.norm(Y[:, layout.y["s_dot"]], axis=1).mean()), float(np.hypot(*path.T).mean())
-
-    out = {"base": response(X_base), "donor": response(X_donor)}
-    for group, cols in _swap_columns(layout).items():
-        X = X_base.copy()
-        X[:, cols] = X_donor[:, cols]
-        out[group] = response(X)
     return out
 
 

@@ -19,7 +19,8 @@ Each :meth:`TrajectoryGenerator.step` (one 60 Hz frame) does:
 4. **Stop detection** (§5.4.1) — if ‖y_i − y_{i−1}‖ < τ_stop = 0.05, y_i the output of Eq. (5.4.2)
    in its own units (m, m/s, unit vectors, rad, rad/s), the base yaw rate is set to 0: no residual
    in-place rotation once the network has stopped (a "desired stop at the network level", which
-   the thesis notes may come several frames after the stick is released). See *Stop detection*.
+   the thesis notes may come several frames after the stick is released); see
+   :mod:`adherent_lite.mann.stopping`.
 5. **Configuration** — s_i, clipped to the joint limits (the retargeted data respects them; a
    prediction beyond them has no kinematic meaning), becomes the joint positions; the base yaw
    integrates ḃ_i (roll and
@@ -38,60 +39,9 @@ network's previous head prediction blended (τ_H 1.5) with the button's constant
 :class:`~adherent_lite.mann.crouch.HeadTargets` (default: ``model.metadata["head_targets"]``, the
 averages of the training data, else the thesis' Table 6.4 values).
 
-**Stop detection: which y** (measured; ``stop_threshold`` changes τ_stop). The thesis compares
-consecutive outputs y_i of Eq. (5.4.2) (the ADHERENT code compares consecutive z-scored inputs).
-We compare them in the units of Eq. (5.4.2), not z-scored (our earlier reading): the z-score
-weighs every output alike, so jitter in outputs that barely vary in the data (future facing
-directions with std 0.003–0.02, wrists with std 1e-6) keeps ‖Δy‖ above 0.05 while the robot is
-still. On the test split of the shipped model's dataset, consecutive frames: where the robot is
-still (base < 0.05 m/s now and over its next second, every |ṡ| < 0.1 rad/s; 616 frames), the
-network's one-step predictions fire in 100 % of the frames in these units and in 69 % z-scored
-(the data's own outputs: 99 % and 36 %); while walking (> 0.25 m/s, 14 120 frames) and turning
-(|ḃ| > 0.3 rad/s, 1 060 frames) never, in either; while walking slowly (0.05–0.25 m/s, 17 027
-frames) in 1 % of the frames in these units (166, median speed 0.06 m/s: coming to a stop) and
-never z-scored. In the loop, with the shipped (partially trained) model on "stand 1 s, walk forward
-4 s, stop 4 s, stick released with facing (0, 1) 3 s (a stop request: ϑ = 0, §5.4.2), stop 3 s",
-it fires in 13 of the 60 frames of the first standing second (z-scored it would in 2), never
-while walking (‖Δy‖ ≥ 0.12; z-scored ≥ 0.42) and never in the later stop phases (‖Δy‖ ≥ 0.11):
-that model does not settle after a stop — it keeps stepping, ~0.2 m/s net forward (0.9 m in the
-4 s stop) — nor from rest (told to stand for 10 s it walks 2 m backwards), and the last of the 13
-frames already has the base shuffling (0.18 m/s over 1/6 s). In a longer script (walking with
-steering, sideways, backwards, slowly, with stops) it fired once while moving: one frame of a
-commanded steering walk at 0.13 m/s (‖Δy‖ 0.042); z-scored never.
-
-**Why the model does not stop, and what did not fix it** (measured; the stop notes chapter 8 cites).
-:func:`~adherent_lite.mann.evaluation.input_swap` on held-out standing frames: given the joint
-state of walking frames, the shipped network predicts a joint speed of 4.9 rad/s (walking frames:
-5.7, standing: 0.18); given their desired future path instead, 0.58 rad/s (while its predicted
-path moves as walking's, 0.53 of 0.65 m). At 60 Hz the next posture follows from s_{i−1}, ṡ_{i−1},
-so one-step training never needs the desired path to predict the joints, and in the loop the
-joint state keeps the gait going. Even driven by a recorded clip's own future path through its
-stops (four stops of the version 2 synthetic forward clip of seed 0), the network keeps walking at
-0.35–0.46 m/s in the last second of a 4 s stop, and at 0.31–0.48 m/s with the whole future window
-taken from the data (no blending with its own prediction). The first dataset was part of the
-cause — with 1.5–3 s stops fewer than 0.01 % of its 2 s windows were still — but not all of it:
-on the clips of ``mocap.synth`` version 2 (3–6 s stops, 5 % of the windows still), models
-trained four ways still kept stepping after release (``mann.evaluation.stop_test``, 6 s after 4 s
-of walking: none came to rest): the thesis' recipe, 10 epochs (drift 0.26–1.0 m; its one-step
-error on still frames is 0.8° on the worst joint per frame, as large as the motion between
-frames), residual joint outputs (``mann.model``, 6 epochs: the posture drifted until the knees
-folded to −120°), residual outputs with noise 0.1 on the joint state (``mann.train``, 4 epochs:
-walks at half the speed, still steps), and noise of std 1 on the joint velocities (``mann.train``,
-10 epochs: 0.03 m of drift from rest at epoch 8 but 1.3 m at epoch 10, 0.28–0.46 m/s in the last
-second of the recorded stops, and ``input_swap`` still gives the joints of standing frames 6.1 of
-walking's 6.7 rad/s from the joint state alone: the posture s_{i−1} carries the gait phase). A
-crude aggregation of the network's own rollouts (DAgger-like: the generator driven by training
-clips' own future paths from each still moment on, every generated input labelled with the clip's
-output at that frame, 2 epochs of fine-tuning per round) swung from a model that stood still and
-would not walk (round 1: 0.05 m in 4 s of forward command) to one that would not stop (round 2:
-1.85 m of drift from rest): labels taken at the same time but at another gait phase contradict
-each other. Short rollouts started from recorded states (:meth:`TrajectoryGenerator.from_recording`,
-0.5 s from 2000 random training frames, each input labelled with the next feature row's outputs,
-two rounds) made it worse: chattering side-steps (83–103 footsteps in 10 s) and 0.9 m of drift
-from rest. A suspect: the one-frame offset between this loop's window (centred on the frame of
-s_{i−1}) and the features' (one frame later), which makes such labels contradict the training
-pairs. Next to try: that offset removed, then scheduled sampling again; noise on the posture; a
-standing posture with sway in the synthetic data.
+**Stop detection** (§5.4.1; ``stop_threshold`` changes τ_stop) compares consecutive outputs y_i
+in the units of Eq. (5.4.2), not z-scored; why, and why the shipped model nonetheless never stops
+(measured), is in :mod:`adherent_lite.mann.stopping`.
 
 **Cost of a step** (goal ≤ 0.5 ms on one core; ``benchmarks/bench_mann.py``). The step gives the
 same numbers, bit for bit, as the loop written plainly (kept in ``tests/test_mann_generator.py``),

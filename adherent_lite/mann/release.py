@@ -8,7 +8,7 @@ Taught in ``book/08_mann.ipynb`` and ``book/10_crouching.ipynb``.
 
 * ``joystick_axes``: :data:`JOYSTICK_AXES`, which the generator then uses by default;
 * ``minutes_table``: the Table 5.1 analogue of the training data;
-* ``stop_report``: :func:`~adherent_lite.mann.evaluation.stop_test` numbers (standing from rest,
+* ``stop_report``: :func:`~adherent_lite.mann.stopping.stop_test` numbers (standing from rest,
   stopping after forward, backward and left walking).
 
 ``python -m adherent_lite.mann.release RUN OUT [OTHER_RUN ...]`` does the same for a crouching run
@@ -35,14 +35,14 @@ models: the thesis' forward and backward ones, and a side one matched to the syn
 side-stepping (the held-out side clip's path of the next second spans ~0.2 m sideways while
 stepping, ``book/08_mann.ipynb`` §8.6; thesis 0.35 m)."""
 STOP_TESTS = {"rest": (0.0, 0.0), "forward": (1.0, 0.0), "backward": (-1.0, 0.0), "left": (0.0, 1.0)}
-"""Walking directions of the stored :func:`~adherent_lite.mann.evaluation.stop_test` numbers ("rest":
+"""Walking directions of the stored :func:`~adherent_lite.mann.stopping.stop_test` numbers ("rest":
 standing from rest, no walking)."""
 
 
 def stop_report(model) -> dict:
-    """:func:`~adherent_lite.mann.evaluation.stop_test` of each of :data:`STOP_TESTS` (4 s of walking,
+    """:func:`~adherent_lite.mann.stopping.stop_test` of each of :data:`STOP_TESTS` (4 s of walking,
     6 s after the release), the numbers only."""
-    from adherent_lite.mann.evaluation import stop_test
+    from adherent_lite.mann.stopping import stop_test
 
     out = {}
     for name, walk in STOP_TESTS.items():

@@ -1,0 +1,170 @@
+"""Does the MANN generator stop when the stick is released (thesis §5.4.1, Fig. 5.10), and why not.
+
+Taught in ``book/08_mann.ipynb``.
+
+* :func:`stop_test` / :func:`stop_metrics` — walk, release the stick, and measure how long the base
+  takes to come to rest, how far it drifts, how many steps it takes after the release and how often
+  the stop detection of §5.4.1 fires.
+* :func:`input_swap` — which inputs drive the prediction: rows of one kind (e.g. standing) with one
+  group of inputs (past path, desired future path, joint state) taken from rows of another kind
+  (e.g. walking), and how much the predicted joint speed and future path move.
+
+**Stop detection: which y** (measured; ``stop_threshold`` changes τ_stop). The thesis compares
+consecutive outputs y_i of Eq. (5.4.2) (the ADHERENT code compares consecutive z-scored inputs).
+We compare them in the units of Eq. (5.4.2), not z-scored (our earlier reading): the z-score
+weighs every output alike, so jitter in outputs that barely vary in the data (future facing
+directions with std 0.003–0.02, wrists with std 1e-6) keeps ‖Δy‖ above 0.05 while the robot is
+still. On the test split of the shipped model's dataset, consecutive frames: where the robot is
+still (base < 0.05 m/s now and over its next second, every |ṡ| < 0.1 rad/s; 616 frames), the
+network's one-step predictions fire in 100 % of the frames in these units and in 69 % z-scored
+(the data's own outputs: 99 % and 36 %); while walking (> 0.25 m/s, 14 120 frames) and turning
+(|ḃ| > 0.3 rad/s, 1 060 frames) never, in either; while walking slowly (0.05–0.25 m/s, 17 027
+frames) in 1 % of the frames in these units (166, median speed 0.06 m/s: coming to a stop) and
+never z-scored. In the loop, with the shipped (partially trained) model on "stand 1 s, walk forward
+4 s, stop 4 s, stick released with facing (0, 1) 3 s (a stop request: ϑ = 0, §5.4.2), stop 3 s",
+it fires in 13 of the 60 frames of the first standing second (z-scored it would in 2), never
+while walking (‖Δy‖ ≥ 0.12; z-scored ≥ 0.42) and never in the later stop phases (‖Δy‖ ≥ 0.11):
+that model does not settle after a stop — it keeps stepping, ~0.2 m/s net forward (0.9 m in the
+4 s stop) — nor from rest (told to stand for 10 s it walks 2 m backwards), and the last of the 13
+frames already has the base shuffling (0.18 m/s over 1/6 s). In a longer script (walking with
+steering, sideways, backwards, slowly, with stops) it fired once while moving: one frame of a
+commanded steering walk at 0.13 m/s (‖Δy‖ 0.042); z-scored never.
+
+**Why the model does not stop, and what did not fix it** (measured; the notes chapter 8 cites).
+:func:`input_swap` on held-out standing frames: given the joint
+state of walking frames, the shipped network predicts a joint speed of 4.9 rad/s (walking frames:
+5.7, standing: 0.18); given their desired future path instead, 0.58 rad/s (while its predicted
+path moves as walking's, 0.53 of 0.65 m). At 60 Hz the next posture follows from s_{i−1}, ṡ_{i−1},
+so one-step training never needs the desired path to predict the joints, and in the loop the
+joint state keeps the gait going. Even driven by a recorded clip's own future path through its
+stops (four stops of the version 2 synthetic forward clip of seed 0), the network keeps walking at
+0.35–0.46 m/s in the last second of a 4 s stop, and at 0.31–0.48 m/s with the whole future window
+taken from the data (no blending with its own prediction). The first dataset was part of the
+cause — with 1.5–3 s stops fewer than 0.01 % of its 2 s windows were still — but not all of it:
+on the clips of ``mocap.synth`` version 2 (3–6 s stops, 5 % of the windows still), models
+trained four ways still kept stepping after release (:func:`stop_test`, 6 s after 4 s
+of walking: none came to rest): the thesis' recipe, 10 epochs (drift 0.26–1.0 m; its one-step
+error on still frames is 0.8° on the worst joint per frame, as large as the motion between
+frames), residual joint outputs (``mann.model``, 6 epochs: the posture drifted until the knees
+folded to −120°), residual outputs with noise 0.1 on the joint state (``mann.train``, 4 epochs:
+walks at half the speed, still steps), and noise of std 1 on the joint velocities (``mann.train``,
+10 epochs: 0.03 m of drift from rest at epoch 8 but 1.3 m at epoch 10, 0.28–0.46 m/s in the last
+second of the recorded stops, and ``input_swap`` still gives the joints of standing frames 6.1 of
+walking's 6.7 rad/s from the joint state alone: the posture s_{i−1} carries the gait phase). A
+crude aggregation of the network's own rollouts (DAgger-like: the generator driven by training
+clips' own future paths from each still moment on, every generated input labelled with the clip's
+output at that frame, 2 epochs of fine-tuning per round) swung from a model that stood still and
+would not walk (round 1: 0.05 m in 4 s of forward command) to one that would not stop (round 2:
+1.85 m of drift from rest): labels taken at the same time but at another gait phase contradict
+each other. Short rollouts started from recorded states (:meth:`~adherent_lite.mann.generator.TrajectoryGenerator.from_recording`,
+0.5 s from 2000 random training frames, each input labelled with the next feature row's outputs,
+two rounds) made it worse: chattering side-steps (83–103 footsteps in 10 s) and 0.9 m of drift
+from rest. A suspect: the one-frame offset between this loop's window (centred on the frame of
+s_{i−1}) and the features' (one frame later), which makes such labels contradict the training
+pairs. Next to try: that offset removed, then scheduled sampling again; noise on the posture; a
+standing posture with sway in the synthetic data.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from adherent_lite.checks import as_array, as_positive, as_real
+from adherent_lite.mann.evaluation import footsteps, generate
+
+
+SETTLED_SPEED = 0.02
+"""Base ground speed [m/s] below which :func:`stop_test` calls the robot at rest (averaged over
+0.25 s; the generated base is kinematic, so a standing robot's base is still to numerical noise)."""
+
+
+def stop_test(model, walk=(1.0, 0.0), walk_seconds: float = 4.0, stop_seconds: float = 6.0, robot=None,
+              **generator_options) -> dict:
+    """Stand 1 s, walk with motion direction ``walk`` for ``walk_seconds``, then release the stick
+    ((0, 0), facing forward) for ``stop_seconds``; :func:`stop_metrics` of the result, plus its
+    ``generator``. ``walk_seconds=0`` tests standing from rest."""
+    walk_seconds = as_positive(walk_seconds, "walk_seconds", allow_zero=True)
+    stop_seconds = as_real(stop_seconds, "stop_seconds", low=1.0)
+    release = 1.0 + walk_seconds
+    script = [(0.0, (0.0, 0.0), (1.0, 0.0))] + ([(1.0, walk, (1.0, 0.0))] if walk_seconds > 0 else [])
+    script.append((release, (0.0, 0.0), (1.0, 0.0)))
+    gen = generate(model, script, release + stop_seconds, robot=robot, **generator_options)
+    return {**stop_metrics(gen.trajectory(), release, gen.robot), "generator": gen}
+
+
+def stop_metrics(trajectory, release: float, robot=None) -> dict:
+    """How a generated (or any 60 Hz) trajectory comes to rest after the stick is released at time
+    ``release`` [s] (at least 1 s before its end): ``settle_s`` (time after the release until the
+    base's 0.25 s mean ground speed stays below :data:`SETTLED_SPEED` to the end; NaN when it never
+    does), ``drift_m`` (ground distance from the release to the end), ``final_speed`` (mean ground
+    speed over the last second [m/s]), ``steps_after`` (:func:`footsteps` after the release),
+    ``stopped_fraction`` (share of the last second's frames with the stop detection on, from
+    ``trajectory.metadata["stopped"]``; NaN without it) and ``walked_m`` (ground distance from 1 s to
+    the release)."""
+    from adherent_lite.mann.features import FPS
+
+    xy = np.asarray(trajectory.base_positions)[:, :2]
+    k0 = int(round(as_positive(release, "release") * FPS))
+    if k0 + FPS >= len(xy):
+        raise ValueError(f"release ({release} s) must be at least 1 s before the end of the trajectory "
+                         f"({(len(xy) - 1) / FPS:.2f} s)")
+    window = FPS // 4
+    speed = np.hypot(*(xy[window:] - xy[:-window]).T) * FPS / window  # mean speed of the 0.25 s ending at a frame
+    after = speed[k0 - window:]  # windows ending at the release and later
+    moving = np.flatnonzero(after >= SETTLED_SPEED)
+    if len(moving) == 0:
+        settle = 0.0
+    elif moving[-1] == len(after) - 1:
+        settle = float("nan")
+    else:
+        settle = (moving[-1] + 1) / FPS
+    stopped = trajectory.metadata.get("stopped") if trajectory.metadata else None
+    return {"settle_s": settle, "drift_m": float(np.hypot(*(xy[-1] - xy[k0]))),
+            "final_speed": float(np.hypot(*(xy[-1] - xy[-1 - FPS]))),
+            "steps_after": int(np.sum(footsteps(trajectory, robot).times > release)),
+            "stopped_fraction": float("nan") if stopped is None else float(np.mean(np.asarray(stopped, bool)[-FPS:])),
+            "walked_m": float(np.hypot(*(xy[k0] - xy[min(FPS, k0)])))}
+
+
+SWAP_GROUPS = ("past path", "future path", "joint state")
+"""Input groups of :func:`input_swap`: the P, D, V points of the window up to the current one; the
+points after it and the path length l (the desired future the joystick sets); s_{i−1} and ṡ_{i−1}."""
+
+
+def _swap_columns(layout) -> dict[str, np.ndarray]:
+    from adherent_lite.mann.features import CURRENT
+
+    past, future = [], []
+    for block in ("P", "D", "V"):
+        cols = np.arange(layout.x[block].start, layout.x[block].stop).reshape(2, -1)  # [axis, point]
+        past += cols[:, :CURRENT + 1].ravel().tolist()
+        future += cols[:, CURRENT + 1:].ravel().tolist()
+    future += list(range(layout.x["l"].start, layout.x["l"].stop))
+    joints = list(range(layout.x["s_prev"].start, layout.x["s_dot_prev"].stop))
+    return dict(zip(SWAP_GROUPS, (np.array(past), np.array(future), np.array(joints))))
+
+
+def input_swap(model, X_base, X_donor) -> dict:
+    """For paired rows of physical inputs X_base and X_donor (N, input_size), the mean predicted
+    joint speed ‖ṡ_i‖ [rad/s] and mean distance of the last predicted future path point [m]: of the
+    base rows, of the donor rows, and of the base rows with each of :data:`SWAP_GROUPS` taken from
+    the donor rows. E.g. standing rows with the joint state of walking rows: if the joint speed
+    jumps to walking's while the future path stays still, the joint state, not the desired path,
+    drives the joints. Returns ``{"base": (speed, path), "donor": ..., "<group>": ...}``."""
+    from adherent_lite.mann.features import HEAD_LAYOUT, LAYOUT
+
+    layout = HEAD_LAYOUT if model.input_size == HEAD_LAYOUT.input_size else LAYOUT
+    X_base = as_array(X_base, ("n", layout.input_size), "X_base")
+    X_donor = as_array(X_donor, X_base.shape, "X_donor")
+
+    def response(X):
+        Y = model.predict(X)
+        path = layout.points(Y[:, layout.y["P"]])[:, -1]
+        return float(np.linalg.norm(Y[:, layout.y["s_dot"]], axis=1).mean()), float(np.hypot(*path.T).mean())
+
+    out = {"base": response(X_base), "donor": response(X_donor)}
+    for group, cols in _swap_columns(layout).items():
+        X = X_base.copy()
+        X[:, cols] = X_donor[:, cols]
+        out[group] = response(X)
+    return out
