@@ -17,6 +17,22 @@
   (c) peer: ``torch.jit.trace`` of (a).
   Each includes the gating network; also (a) through ``SamplePredictor`` (with the z-scoring).
 
+**What a step saves, and the measured figures.** The step gives the
+same numbers, bit for bit, as the loop written plainly (kept in ``tests/test_mann_generator.py``),
+with less work around the network: the joystick is processed only when its reading changes (a
+held stick costs a tuple comparison);
+the generated past lives in one (52, 6) array whose rows move up in place, and its P, D, V blocks
+are rotated into L with one product; Ψ blends all blocks at once; one forward-kinematics pass per
+frame gives the sole vertices, the chest (facing direction) and the head; the network runs through
+:class:`~adherent_lite.mann.model.SamplePredictor` (float32 numpy ``sgemv``: the three expert
+products of the upright network take ~0.07 ms, against ~0.2 ms through torch's kernels for one
+row). Measured in one run on a quiet 2-core machine, the generators taking turns of 25 steps:
+upright model, stick held 0.38 ms against 0.68 ms with the network through its modules, stick
+moving 0.50 against 0.81 ms (the moving stick adds the desired path's 513-point arc length and its
+blending, ~0.1 ms); crouching model (K = 8, 12.9 MB of weights) 0.46 and 0.60 ms; the network alone
+0.19 ms (z-scoring included) against 0.40 ms through the modules and 0.33 ms as ``torch.jit``.
+Thesis §5.5.1 reports ~3 ms per prediction on a 9th-gen i7.
+
 Run: ``python benchmarks/bench_mann.py [--steps 400]`` (uses the shipped weights when present,
 else a freshly initialized MANN of the same size: the timing does not depend on the weights).
 """

@@ -43,21 +43,8 @@ averages of the training data, else the thesis' Table 6.4 values).
 in the units of Eq. (5.4.2), not z-scored; why, and why the shipped model nonetheless never stops
 (measured), is in :mod:`adherent_lite.mann.stopping`.
 
-**Cost of a step** (goal ≤ 0.5 ms on one core; ``benchmarks/bench_mann.py``). The step gives the
-same numbers, bit for bit, as the loop written plainly (kept in ``tests/test_mann_generator.py``),
-with less work around the network: the joystick is processed only when its reading changes (a
-held stick costs a tuple comparison);
-the generated past lives in one (52, 6) array whose rows move up in place, and its P, D, V blocks
-are rotated into L with one product; Ψ blends all blocks at once; one forward-kinematics pass per
-frame gives the sole vertices, the chest (facing direction) and the head; the network runs through
-:class:`~adherent_lite.mann.model.SamplePredictor` (float32 numpy ``sgemv``: the three expert
-products of the upright network take ~0.07 ms, against ~0.2 ms through torch's kernels for one
-row). Measured in one run on a quiet 2-core machine, the generators taking turns of 25 steps:
-upright model, stick held 0.38 ms against 0.68 ms with the network through its modules, stick
-moving 0.50 against 0.81 ms (the moving stick adds the desired path's 513-point arc length and its
-blending, ~0.1 ms); crouching model (K = 8, 12.9 MB of weights) 0.46 and 0.60 ms; the network alone
-0.19 ms (z-scoring included) against 0.40 ms through the modules and 0.33 ms as ``torch.jit``.
-Thesis §5.5.1 reports ~3 ms per prediction on a 9th-gen i7.
+**Cost of a step**: ≤ 0.5 ms on one core for the upright model (goal met; measured, and how, in
+``benchmarks/bench_mann.py``).
 
 The robot starts standing at the origin facing +x (the base yaw is chosen so that the facing
 direction, which the torso posture also affects, is exactly +x), with the past window at rest and
