@@ -90,6 +90,8 @@ DELEGATED = {
     "synth-mocap": ("adherent_lite.mocap.synth", "synth_mocap_main", "write the synthetic human-walking dataset (BVH)"),
     "retarget": ("adherent_lite.retarget", "retarget_main", "retarget a BVH / ADHERENT log onto iCub (IN OUT.npz)"),
     "train-mann": ("adherent_lite.mann.train", "train_mann_main", "train the MANN trajectory generator (thesis §5.5)"),
+    "finetune-mann": ("adherent_lite.mann.rollout", "finetune_mann_main",
+                      "fine-tune a MANN on its own joint-state rollouts (multi-step loss, ours)"),
 }
 
 

@@ -1,0 +1,131 @@
+"""Rollout fine-tuning of the MANN: sequences within a clip and split, the fed-back joint state
+equals the network's own physical prediction, T = 1 is the one-step loss, resume = uninterrupted."""
+
+import numpy as np
+import pytest
+import torch
+
+from adherent_lite.mann.features import LAYOUT
+from adherent_lite.mann.model import MANN
+from adherent_lite.mann.rollout import (CHECKPOINT, finetune_rollout, joint_feedback, rollout_loss,
+                                        sequence_starts)
+
+ARCH = dict(n_experts=2, hidden=(16, 16), gating_hidden=(4, 4))
+
+
+def tiny_model(seed=0):
+    torch.manual_seed(seed)
+    model = MANN(**ARCH)
+    rng = np.random.default_rng(seed)
+    model.set_normalization(rng.normal(size=137), rng.uniform(0.5, 2, 137), rng.normal(size=101),
+                            rng.uniform(0.5, 2, 101))
+    return model.eval()
+
+
+def tiny_data(n=120, seed=0):
+    rng = np.random.default_rng(seed)
+    return rng.normal(size=(n, 137)), rng.normal(size=(n, 101))
+
+
+def test_sequence_starts_stay_in_one_clip_one_split_and_consecutive_frames():
+    clip = np.array([0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1])
+    frame = np.array([50, 51, 52, 60, 61, 50, 51, 52, 53, 54, 55])
+    test = np.array([0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1], bool)
+    assert sequence_starts(clip, frame, test, 3).tolist() == [0, 5]        # 1–3 jump frames, 3–5 change clip
+    assert sequence_starts(clip, frame, test, 2).tolist() == [0, 1, 3, 5, 6]
+    assert sequence_starts(clip, frame, test, 3, "test").tolist() == [8]
+    assert sequence_starts(clip, frame, test, 1).tolist() == list(np.flatnonzero(~test))
+    assert sequence_starts(clip, frame, test, 20).size == 0
+    with pytest.raises(ValueError, match="one length"):
+        sequence_starts(clip, frame[:-1], test, 2)
+    with pytest.raises(ValueError, match="split"):
+        sequence_starts(clip, frame, test, 2, "val")
+    with pytest.raises(ValueError, match="steps"):
+        sequence_starts(clip, frame, test, 0)
+
+
+def test_one_step_is_the_plain_loss_and_the_fed_back_state_is_the_physical_prediction():
+    model = tiny_model()
+    X, Y = tiny_data(4)
+    x = model.normalize_x(X)
+    y = (torch.from_numpy(Y.astype(np.float32)) - model.y_mean) / model.y_std
+    with torch.no_grad():
+        assert torch.allclose(rollout_loss(model, x[:, None], y[:, None]), torch.mean((model(x) - y) ** 2))
+        # two steps: the second input holds the first physical prediction's s, s_dot
+        seq_x, seq_y = x[None, :2], y[None, :2]
+        expected_x2 = X[1].copy()
+        first = model.predict(X[:1])[0]
+        expected_x2[LAYOUT.x["s_prev"]], expected_x2[LAYOUT.x["s_dot_prev"]] = first[LAYOUT.y["s"]], first[LAYOUT.y["s_dot"]]
+        second = model(model.normalize_x(expected_x2[None]))
+        expected = (torch.mean((model(x[:1]) - y[:1]) ** 2) + torch.mean((second - y[1:2]) ** 2)) / 2
+        assert torch.allclose(rollout_loss(model, seq_x, seq_y), expected, rtol=1e-5)
+    xc, yc, scale, offset = joint_feedback(model)
+    assert len(xc) == len(yc) == 64 and xc[0] == LAYOUT.x["s_prev"].start and yc[0] == LAYOUT.y["s"].start
+
+
+def test_finetuning_lowers_the_rollout_loss_is_seeded_and_resumes(tmp_path):
+    X, Y = tiny_data()
+    Y[:, LAYOUT.y["s"]] = X[:, LAYOUT.x["s_prev"]] * 0.5  # a joint state the network can learn to carry
+    starts = np.arange(len(X) - 8)
+
+    def run(updates, resume=False, out=None, model=None):
+        return finetune_rollout(model or tiny_model(), X, Y, starts, steps=8, updates=updates, batch_size=8, lr=1e-3,
+                                val_starts=starts, seed=3, out_dir=out, resume=resume, log_every=10, progress=False)
+
+    full = run(40)
+    h = full.rollout_history
+    assert h.updates == [10, 20, 30, 40] and h.val_loss[-1] < h.val_loss[0]
+    again = run(40)
+    assert all(torch.equal(a, b) for a, b in zip(full.state_dict().values(), again.state_dict().values()))
+    run(20, out=tmp_path)
+    assert (tmp_path / CHECKPOINT).exists()
+    resumed = run(40, resume=True, out=tmp_path)
+    assert all(torch.allclose(a, b) for a, b in zip(full.state_dict().values(), resumed.state_dict().values()))
+    assert resumed.metadata["rollout"]["steps"] == 8
+
+
+def test_bad_input(tmp_path):
+    X, Y = tiny_data()
+    model = tiny_model()
+    with pytest.raises(ValueError, match="residual"):
+        joint_feedback(MANN(residual=[[LAYOUT.y["s"].start, LAYOUT.x["s_prev"].start]], **ARCH))
+    with pytest.raises(ValueError, match="137 -> 101"):
+        joint_feedback(MANN(input_size=5, output_size=3, **ARCH))
+    with pytest.raises(ValueError, match="empty"):
+        finetune_rollout(model, X, Y, [], steps=4, updates=1)
+    with pytest.raises(ValueError, match="starts"):
+        finetune_rollout(model, X, Y, [len(X) - 2], steps=4, updates=1)
+    with pytest.raises(ValueError, match=r"\(N, 137\)"):
+        finetune_rollout(model, X[:, :100], Y, [0], steps=4, updates=1)
+    with pytest.raises(ValueError, match="NaN|finite"):
+        finetune_rollout(model, np.full_like(X, np.nan), Y, [0], steps=4, updates=1)
+    with pytest.raises(FileNotFoundError):
+        finetune_rollout(model, X, Y, [0], steps=4, updates=1, out_dir=tmp_path, resume=True)
+    with pytest.raises(TypeError, match="MANN"):
+        finetune_rollout("model", X, Y, [0])
+    with pytest.raises(ValueError, match="sequences"):
+        rollout_loss(model, torch.zeros(2, 137), torch.zeros(2, 101))
+
+
+def test_cli_finetunes_a_saved_model_on_the_chapter_dataset(tmp_path, monkeypatch, capsys):
+    import adherent_lite.mann.dataset as dataset
+    from adherent_lite.cli import main
+    from adherent_lite.mann.model import load_mann
+
+    X, Y = tiny_data(80)
+    calls = []
+
+    class Fake:
+        clip, frame = np.repeat([0, 1], 40), np.tile(np.arange(40), 2)
+        test = np.repeat([False, True], 40)
+
+    Fake.X, Fake.Y = X, Y
+    monkeypatch.setattr(dataset, "build_dataset", lambda **kw: calls.append(kw) or Fake())
+    tiny_model().save(tmp_path / "start.pt", metadata={"initial_joints": [0.0] * 32})
+    out = tmp_path / "run"
+    assert main(["finetune-mann", "--model", str(tmp_path / "start.pt"), "--out", str(out), "--steps", "4",
+                 "--updates", "3", "--batch-size", "2", "--quiet"]) == 0
+    assert calls == [{"seed": 0, "scale": 1.0, "crouching": False, "progress": False}]
+    model = load_mann(out / "mann.pt")
+    assert model.metadata["initial_joints"] == [0.0] * 32 and model.metadata["rollout"]["updates"] == 3
+    assert "finetune-mann" in model.metadata["finetune_command"] and "3 updates" in capsys.readouterr().out
