@@ -129,3 +129,77 @@ def test_cli_finetunes_a_saved_model_on_the_chapter_dataset(tmp_path, monkeypatc
     model = load_mann(out / "mann.pt")
     assert model.metadata["initial_joints"] == [0.0] * 32 and model.metadata["rollout"]["updates"] == 3
     assert "finetune-mann" in model.metadata["finetune_command"] and "3 updates" in capsys.readouterr().out
+
+
+@pytest.fixture(scope="module")
+def one_clip_dataset(tmp_path_factory):
+    """A MannDataset of one retargeted synthetic clip (8 s of forward walking), saved where
+    ``trajectory`` finds it."""
+    from adherent_lite.mann.dataset import ClipInfo, MannDataset
+    from adherent_lite.mann.features import build_features, feature_frames
+    from adherent_lite.mocap.synth import generate_clip
+    from adherent_lite.retarget import retarget
+    from adherent_lite.robots import icub
+
+    folder = tmp_path_factory.mktemp("trajectories")
+    traj = retarget(generate_clip("forward", 8.0, seed=2).motion, icub(), progress=False)
+    traj.save(folder / "clip.npz")
+    X, Y = build_features(traj)
+    frames = feature_frames(traj.n_frames)
+    n = len(frames)
+    return MannDataset(X.astype(np.float32), Y.astype(np.float32), np.zeros(n, int), frames, np.zeros(n, int),
+                       np.zeros(n, bool), (ClipInfo("clip", "synthetic", "forward", False, traj.n_frames, 0),),
+                       {"trajectory_dir": str(folder)}), traj
+
+
+def test_closed_loop_steps_are_the_generator_driven_by_the_clip(one_clip_dataset):
+    """Each closed-loop input is the one a generator restarted at the row's frame builds when given
+    the clip's future; the fed-back joint state is the previous (unclipped) prediction, so the
+    loss is the one of an explicit loop over from_recording generators."""
+    from adherent_lite.mann.features import CURRENT
+    from adherent_lite.mann.generator import TrajectoryGenerator
+    from adherent_lite.mann.joystick import DesiredTrajectory
+    from adherent_lite.mann.rollout import ClosedLoop
+
+    ds, traj = one_clip_dataset
+    model = tiny_model()
+    model.set_normalization(*(a.astype(np.float64) for a in (ds.X.mean(0), ds.X.std(0), ds.Y.mean(0), ds.Y.std(0))))
+    loop = ClosedLoop(model, ds, batch_size=2)
+    starts = loop.starts(3)
+    assert starts[0] == 1 and ds.frame[starts].min() >= 51 and starts[-1] + 3 < len(ds.X)
+    rows = np.array([starts[0], starts[40]])[:, None] + np.arange(4)
+    y = (torch.from_numpy(ds.Y) - model.y_mean) / model.y_std
+    with torch.no_grad():
+        loss = loop.loss(model, rows, y, joint_feedback(model))
+    expected = 0.0
+    for seq in rows:
+        gen = TrajectoryGenerator.from_recording(model, traj, int(ds.frame[seq[0]]))
+        pred = None
+        for t in range(1, 4):
+            x = ds.X[seq[t - 1]].astype(float)
+            P, D, V = (LAYOUT.points(x[LAYOUT.x[b]])[CURRENT + 1:] for b in ("P", "D", "V"))
+            xt = gen.prepare(desired=DesiredTrajectory(P, D, V, 0.0, False))
+            if pred is not None:
+                xt[LAYOUT.x["s_prev"]], xt[LAYOUT.x["s_dot_prev"]] = pred[LAYOUT.y["s"]], pred[LAYOUT.y["s_dot"]]
+            pred = model.predict(xt)
+            expected += np.mean(((pred - ds.Y[seq[t]]) / model.y_std.numpy()) ** 2) / 6
+            gen.advance(pred)
+    assert float(loss) == pytest.approx(expected, rel=1e-4)
+    with pytest.raises(ValueError, match="rows"):
+        loop.loss(model, rows[:, :1], y, joint_feedback(model))
+    with pytest.raises(ValueError, match="generators"):
+        finetune_rollout(model, ds.X, ds.Y, starts, steps=3, updates=1, batch_size=4, closed_loop=loop)
+
+
+def test_closed_loop_finetuning_runs_and_lowers_its_loss(one_clip_dataset):
+    from adherent_lite.mann.rollout import ClosedLoop
+
+    ds, _ = one_clip_dataset
+    model = tiny_model()
+    model.set_normalization(*(a.astype(np.float64) for a in (ds.X.mean(0), ds.X.std(0), ds.Y.mean(0), ds.Y.std(0))))
+    loop = ClosedLoop(model, ds, batch_size=4)
+    starts = loop.starts(5)
+    tuned = finetune_rollout(model, ds.X, ds.Y, starts, steps=5, updates=30, batch_size=4, lr=1e-3,
+                             val_starts=starts[::20], log_every=10, progress=False, closed_loop=loop)
+    h = tuned.rollout_history
+    assert h.val_loss[-1] < h.val_loss[0] and tuned.metadata["rollout"]["closed_loop"]

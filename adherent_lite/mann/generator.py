@@ -222,7 +222,7 @@ class TrajectoryGenerator:
         self._k_next, self._k_prev = self._past[:-1] + 1, self._past[:-1] - 1
         self._s, self._s_dot, self._yaw_rate = layout.y["s"], layout.y["s_dot"], layout.y["yaw_rate"].start
         self._u_key = self._U = None
-        self.last_input = None
+        self.last_input = self._pending = None
         self._frames, self._inputs = [], []
         self._record(0.0, R, position, s0, np.zeros_like(s0), np.full(model.n_experts, np.nan), False,
                      np.zeros((N_FUTURE, 2)), (0.0, 0.0), (0.0, 0.0), head, False)
@@ -230,45 +230,58 @@ class TrajectoryGenerator:
     @classmethod
     def from_recording(cls, model: MANN, trajectory, frame: int, robot=None, **options) -> TrajectoryGenerator:
         """A generator whose past is a recorded 60 Hz trajectory's (e.g. a retargeted training clip)
-        up to ``frame``, the last "generated" frame: the ground positions, facing directions (and
-        head features) of its 52 frames before, the joint state at ``frame``, the base at its yaw and
-        ground position (roll and pitch dropped, as the generator's), and as the network's previous
-        future prediction the recording's own future at ``frame``. The next :meth:`step` then builds
-        the input the features of that frame hold (to the current velocity, which the generator
-        takes as a backward difference: tested), so rollouts can start anywhere in a clip (e.g. to
-        train on the network's own short rollouts). ``frame`` must have a full feature window
-        (:func:`~adherent_lite.mann.features.feature_frames`); ``options`` go to the constructor."""
-        from adherent_lite.mann.features import build_features, chest_rotations, facing_directions, feature_frames
+        up to ``frame``, the last "generated" frame (:meth:`restart`). The next :meth:`step` then
+        builds the input the features of that frame hold (to the current velocity, which the
+        generator takes as a backward difference: tested), so rollouts can start anywhere in a clip.
+        ``frame`` must have a full feature window (:func:`~adherent_lite.mann.features.feature_frames`);
+        ``options`` go to the constructor."""
+        from adherent_lite.mann.features import build_features, feature_frames
 
         gen = cls(model, robot=robot, **options)
-        crouching = gen.crouching
-        X, _ = build_features(trajectory, gen.robot, head=crouching)
         frames = feature_frames(trajectory.n_frames)
         frame = int(frame)
         if not frames[0] < frame <= frames[-1]:  # and a frame before the window, for its first velocity
             raise ValueError(f"frame must have a full feature window: {frames[0] + 1} … {frames[-1]} for this "
                              f"trajectory of {trajectory.n_frames} frames; got {frame}")
+        X, _ = build_features(trajectory, gen.robot, head=gen.crouching)
+        gen.restart(trajectory, frame, X[frame - frames[0]])
+        return gen
+
+    def restart(self, trajectory, frame: int, features_row) -> None:
+        """Forget what was generated and continue from ``frame`` of a recorded trajectory instead:
+        the ground positions, facing directions (and head features) of its 52 frames up to
+        ``frame`` become the generated past, the joint state at ``frame`` the network's last one,
+        the base its yaw and ground position (roll and pitch dropped, as the generator's), and the
+        future of ``features_row`` (the features' row of ``frame``, Eq. 5.4.1 or 6.3.1) the
+        network's previous future prediction. Cheaper than :meth:`from_recording` when the features
+        are at hand (rollout training, :mod:`adherent_lite.mann.rollout`)."""
+        from adherent_lite.mann.features import chest_rotations, facing_directions
+
+        frame = int(frame)
+        x = as_array(features_row, (self.layout.input_size,), "features_row")
+        if not N_HISTORY - 1 <= frame < trajectory.n_frames:
+            raise ValueError(f"frame must leave {N_HISTORY - 1} recorded frames before it: {N_HISTORY - 1} … "
+                             f"{trajectory.n_frames - 1}; got {frame}")
         H, S, S_dot = trajectory.base_poses, trajectory.joint_positions, trajectory.joint_velocities
         rows = np.arange(frame - N_HISTORY + 1, frame + 1)
-        facing = facing_directions(H[rows, :3, :3], chest_rotations(H[rows], S[rows], gen.robot))
+        facing = facing_directions(H[rows, :3, :3], chest_rotations(H[rows], S[rows], self.robot))
         M = H[frame, :3, :3] @ BASE_UPRIGHT.T
-        gen._yaw = float(np.arctan2(M[1, 0], M[0, 0]))
-        R = _base_rotation(gen._yaw)
-        position = gen._base.start(R, S[frame], H[frame, :2, 3])
-        gen._history[:, :2], gen._history[:, 2:4] = H[rows, :2, 3], facing
-        if crouching:
-            from adherent_lite.mann.head import head_features
+        self._yaw = float(np.arctan2(M[1, 0], M[0, 0]))
+        R = _base_rotation(self._yaw)
+        position = self._base.start(R, S[frame], H[frame, :2, 3])
+        self._history[:, :2], self._history[:, 2:4] = H[rows, :2, 3], facing
+        if self.crouching:
+            from adherent_lite.mann.head import head_features_of, head_positions_of
 
-            gen._history[:, 4:6] = head_features(trajectory, gen.robot)[rows]
-        x = X[frame - frames[0]]
-        gen._future = np.array([gen.layout.points(x[gen.layout.x[b]])[CURRENT + 1:] for b in gen._blocks])
-        gen._facing_now = facing[-1].copy()
-        gen._joints = (S[frame].copy(), S_dot[frame].copy())
-        head = gen._head_position(R, position)
-        gen._frames, gen._inputs = [], []
-        gen._record(0.0, R, position, S[frame].copy(), S_dot[frame].copy(), np.full(model.n_experts, np.nan), False,
-                    np.zeros((N_FUTURE, 2)), (0.0, 0.0), (0.0, 0.0), head, False)
-        return gen
+            self._history[:, 4:6] = head_features_of(H[rows], head_positions_of(H[rows], S[rows], self.robot))
+        self._future = np.array([self.layout.points(x[self.layout.x[b]])[CURRENT + 1:] for b in self._blocks])
+        self._facing_now = facing[-1].copy()
+        self._joints = (S[frame].copy(), S_dot[frame].copy())
+        self._y_prev = None
+        head = self._head_position(R, position)
+        self._frames, self._inputs = [], []
+        self._record(0.0, R, position, S[frame].copy(), S_dot[frame].copy(), np.full(self.model.n_experts, np.nan),
+                     False, np.zeros((N_FUTURE, 2)), (0.0, 0.0), (0.0, 0.0), head, False)
 
     # -- kinematics ----------------------------------------------------------------------------------
     def _facing(self, R_base, s=None) -> np.ndarray:
@@ -356,7 +369,17 @@ class TrajectoryGenerator:
         vector, its angle limited as in §5.4.2; (0, 0) = keep facing forward). ``desired``, a
         :class:`~adherent_lite.mann.joystick.DesiredTrajectory`, replaces the joystick's u (e.g. the
         future path of a recorded clip); it is blended the same way. ``crouch``: the crouch button
-        (thesis §6.3.2), only for a model with the head block."""
+        (thesis §6.3.2), only for a model with the head block. The same as :meth:`prepare`, the
+        network on its input, then :meth:`advance`."""
+        x = self.prepare(motion_direction, facing_direction, desired, crouch)
+        y, theta, _ = self._predict(x)
+        return self.advance(y, theta)
+
+    def prepare(self, motion_direction=(0.0, 0.0), facing_direction=(1.0, 0.0), desired=None,
+                crouch=False) -> np.ndarray:
+        """The first half of :meth:`step` (same arguments): the next input x_i (Eq. 5.4.1, or 6.3.1
+        with the head block; also kept as ``last_input``), for a network outside the generator
+        (e.g. one being trained); :meth:`advance` with its output completes the step."""
         if desired is not None and not isinstance(desired, joystick.DesiredTrajectory):
             raise TypeError(f"desired must be a DesiredTrajectory; got {type(desired).__name__}")
         crouch = crouch_button.check_crouch(crouch)
@@ -369,7 +392,18 @@ class TrajectoryGenerator:
             U, reading = self._stack(desired, crouch), None
         x, future = self._input(U)
         self.last_input = x
-        y, theta, _ = self._predict(x)
+        self._pending = (future, motion_direction, facing_direction, crouch, reading)
+        return x
+
+    def advance(self, y, theta=None) -> GeneratorState:
+        """The second half of :meth:`step`: the new frame from the network's output ``y`` (physical
+        units, Eq. 5.4.2 or 6.3.2) for the input of the last :meth:`prepare`, and its blending
+        coefficients ``theta`` (K,) (NaN when not given)."""
+        if self._pending is None:
+            raise RuntimeError("advance() needs an input from prepare() first")
+        future, motion_direction, facing_direction, crouch, reading = self._pending
+        self._pending = None
+        theta = np.full(self.model.n_experts, np.nan) if theta is None else theta
         # the stop of §5.4.1: consecutive outputs of Eq. (5.4.2), in its units, almost identical
         stopped = self._y_prev is not None and math.sqrt((d := y - self._y_prev) @ d) < self.stop_threshold
         self._y_prev = y

@@ -102,6 +102,72 @@ def rollout_loss(model: MANN, x: torch.Tensor, y: torch.Tensor, feedback=None) -
     return total / x.shape[1]
 
 
+class ClosedLoop:
+    """Rollouts with the generator in the loop (module docstring, "Closed loop"): ``batch_size``
+    :class:`~adherent_lite.mann.generator.TrajectoryGenerator` s restarted from rows of a
+    :class:`~adherent_lite.mann.dataset.MannDataset` (its clips' cached trajectories, loaded once),
+    each driven by its clip's own future path (and, with the head block, the crouch button where
+    the clip is crouched)."""
+
+    def __init__(self, model: MANN, dataset, batch_size: int):
+        from adherent_lite.mann.features import HEAD_LAYOUT, LAYOUT
+        from adherent_lite.mann.generator import TrajectoryGenerator
+        from adherent_lite.robots import icub
+
+        self.dataset = dataset
+        self.layout = HEAD_LAYOUT if model.input_size == HEAD_LAYOUT.input_size else LAYOUT
+        robot = icub()
+        self.generators = [TrajectoryGenerator(model, robot=robot) for _ in range(as_count(batch_size, "batch_size"))]
+        self._trajectories = {}
+
+    def starts(self, steps: int, split: str = "train") -> np.ndarray:
+        """Rows k where a closed-loop sequence of ``steps`` frames can start: rows k … k+steps
+        consecutive, the frame of row k with the 51 recorded frames before it that a restart needs."""
+        ds = self.dataset
+        k = sequence_starts(ds.clip, ds.frame, ds.test, as_count(steps, "steps") + 1, split)
+        return k[ds.frame[k] >= 51]
+
+    def _trajectory(self, clip: int):
+        if clip not in self._trajectories:
+            self._trajectories[clip] = self.dataset.trajectory(self.dataset.clips[clip].name)
+        return self._trajectories[clip]
+
+    def _desired(self, row: int):
+        from adherent_lite.mann.features import CURRENT
+        from adherent_lite.mann.joystick import DesiredTrajectory
+
+        x = self.dataset.X[row].astype(np.float64)
+        P, D, V = (self.layout.points(x[self.layout.x[b]])[CURRENT + 1:] for b in ("P", "D", "V"))
+        return DesiredTrajectory(P, D, V, 0.0, False)
+
+    def loss(self, model: MANN, rows: np.ndarray, y: torch.Tensor, feedback) -> torch.Tensor:
+        """Mean z-scored MSE of the closed-loop rollouts from rows[:, 0] (B ≤ batch_size) against the
+        recorded outputs y[rows[:, 1:]]: step t's input is the generator's own (its generated past,
+        the clip's future of row t−1 blended with its previous prediction, its joint state, which
+        carries the gradient back to the previous prediction as in :func:`rollout_loss`)."""
+        ds = self.dataset
+        if rows.ndim != 2 or rows.shape[1] < 2 or rows.shape[0] > len(self.generators):
+            raise ValueError(f"rows must be (B <= {len(self.generators)}, T + 1 >= 2); got {rows.shape}")
+        gens = self.generators[:rows.shape[0]]
+        for gen, row in zip(gens, rows[:, 0]):
+            gen.restart(self._trajectory(int(ds.clip[row])), int(ds.frame[row]), ds.X[row])
+        crouched = np.zeros(len(ds.X), bool) if ds.crouch is None or not self.layout.head else ds.crouch > 0.5
+        xc, yc, scale, offset = feedback
+        total, pred = 0.0, None
+        for t in range(1, rows.shape[1]):
+            inputs = np.array([gen.prepare(desired=self._desired(r), crouch=bool(crouched[r]))
+                               for gen, r in zip(gens, rows[:, t - 1])])
+            xt = model.normalize_x(inputs)
+            if pred is not None:
+                xt[:, xc] = pred[:, yc] * scale + offset
+            pred = model(xt)
+            total = total + torch.mean((pred - y[rows[:, t]]) ** 2)
+            outputs = (pred.detach() * model.y_std + model.y_mean).double().numpy()
+            for gen, out in zip(gens, outputs):
+                gen.advance(out)
+        return total / (rows.shape[1] - 1)
+
+
 @dataclass
 class RolloutHistory:
     """Per chunk of ``log_every`` updates: ``updates`` done, ``train_loss`` (mean rollout loss of the
@@ -122,13 +188,17 @@ def _atomic_save(obj, path: Path) -> None:
 
 def finetune_rollout(model: MANN, X, Y, starts, steps: int = 30, updates: int = 2000, *, batch_size: int = 64,
                      lr: float = 1e-4, weight_decay: float = 2.5e-3, val_starts=None, seed: int = 0, out_dir=None,
-                     resume: bool = False, log_every: int = 100, progress: bool | None = None) -> MANN:
+                     resume: bool = False, log_every: int = 100, progress: bool | None = None,
+                     closed_loop: ClosedLoop | None = None) -> MANN:
     """Fine-tune a trained ``model`` (in place; returned in eval mode with ``.rollout_history``) on
     sequences of ``steps`` frames starting at rows ``starts`` of the physical features X, Y (e.g. a
     dataset's, rows from :func:`sequence_starts`): ``updates`` AdamW steps on minibatches of
     ``batch_size`` sequences, each drawn at random with the seeded generator. ``val_starts``: rows
     of validation sequences (at most 512 used) for the logged validation loss. ``out_dir``: folder
-    of ``rollout_checkpoint.pt`` (every ``log_every`` updates); ``resume`` continues from it."""
+    of ``rollout_checkpoint.pt`` (every ``log_every`` updates); ``resume`` continues from it.
+    ``closed_loop``: a :class:`ClosedLoop` on the dataset of X, Y (then ``starts`` from its
+    :meth:`~ClosedLoop.starts`, sequences of ``steps`` + 1 rows): the generator in the loop
+    instead of the recorded path."""
     from tqdm.auto import tqdm
 
     from adherent_lite.mann.train import _seeded_torch
@@ -141,9 +211,14 @@ def finetune_rollout(model: MANN, X, Y, starts, steps: int = 30, updates: int = 
         raise ValueError(f"X and Y must be (N, {model.input_size}) and (N, {model.output_size}); got {X.shape}, {Y.shape}")
     steps, updates, batch_size, log_every = (as_count(v, name) for v, name in (
         (steps, "steps"), (updates, "updates"), (batch_size, "batch_size"), (log_every, "log_every")))
+    if closed_loop is not None and not isinstance(closed_loop, ClosedLoop):
+        raise TypeError(f"closed_loop must be a ClosedLoop; got {type(closed_loop).__name__}")
+    if closed_loop is not None and batch_size > len(closed_loop.generators):
+        raise ValueError(f"batch_size ({batch_size}) is more than the closed loop's {len(closed_loop.generators)} generators")
+    span = steps + (closed_loop is not None)  # rows per sequence: a closed loop starts one row before
     starts = np.asarray(starts, dtype=int)
     for name, rows in (("starts", starts), ("val_starts", None if val_starts is None else np.asarray(val_starts, int))):
-        if rows is not None and (rows.ndim != 1 or (rows.size and (rows.min() < 0 or rows.max() + steps > len(X)))):
+        if rows is not None and (rows.ndim != 1 or (rows.size and (rows.min() < 0 or rows.max() + span > len(X)))):
             raise ValueError(f"{name} must be rows k with k + steps <= {len(X)}")
     if starts.size == 0:
         raise ValueError("starts is empty: no sequence of that many consecutive frames")
@@ -153,12 +228,17 @@ def finetune_rollout(model: MANN, X, Y, starts, steps: int = 30, updates: int = 
     ckpt_path = None if out_dir is None else Path(out_dir) / CHECKPOINT
     x = model.normalize_x(X)
     y = (torch.from_numpy(Y.astype(np.float32)) - model.y_mean) / model.y_std
-    offsets = torch.arange(steps)
+    offsets = np.arange(span)
     val = None
     if val_starts is not None and len(val_starts):
-        rows = torch.from_numpy(np.asarray(val_starts, int)[np.linspace(0, len(val_starts) - 1,
-                                                                        min(512, len(val_starts))).astype(int)])
-        val = rows[:, None] + offsets
+        picked = np.asarray(val_starts, int)[np.linspace(0, len(val_starts) - 1, min(512, len(val_starts))).astype(int)]
+        val = picked[:, None] + offsets
+
+    def loss_of(rows: np.ndarray) -> torch.Tensor:
+        if closed_loop is not None:
+            return closed_loop.loss(model, rows, y, feedback)
+        index = torch.from_numpy(rows)
+        return rollout_loss(model, x[index], y[index], feedback)
     with _seeded_torch(seed):
         optimizer = torch.optim.AdamW(model.parameters(), lr=as_real(lr, "lr", low=0, low_open=True),
                                       weight_decay=as_real(weight_decay, "weight_decay", low=0))
@@ -167,7 +247,7 @@ def finetune_rollout(model: MANN, X, Y, starts, steps: int = 30, updates: int = 
             if ckpt_path is None or not ckpt_path.exists():
                 raise FileNotFoundError(f"resume=True needs a checkpoint; {ckpt_path} does not exist")
             ckpt = torch.load(ckpt_path, map_location="cpu", weights_only=False)
-            if ckpt["config"] != model.config or ckpt["steps"] != steps:
+            if ckpt["config"] != model.config or ckpt["steps"] != steps or ckpt.get("closed_loop") != (closed_loop is not None):
                 raise ValueError(f"{ckpt_path} was written for another architecture or sequence length")
             model.load_state_dict(ckpt["model"])
             optimizer.load_state_dict(ckpt["optimizer"])
@@ -179,9 +259,9 @@ def finetune_rollout(model: MANN, X, Y, starts, steps: int = 30, updates: int = 
         chunk, start = [], time.perf_counter()
         while done < updates:
             model.train()
-            rows = torch.from_numpy(starts[rng.integers(0, len(starts), batch_size)])[:, None] + offsets
+            rows = starts[rng.integers(0, len(starts), batch_size)][:, None] + offsets
             optimizer.zero_grad(set_to_none=True)
-            loss = rollout_loss(model, x[rows], y[rows], feedback)
+            loss = loss_of(rows)
             loss.backward()
             optimizer.step()
             chunk.append(float(loss.detach()))
@@ -190,7 +270,8 @@ def finetune_rollout(model: MANN, X, Y, starts, steps: int = 30, updates: int = 
             if done % log_every == 0 or done == updates:
                 model.eval()
                 with torch.no_grad():
-                    history.val_loss.append(float(rollout_loss(model, x[val], y[val], feedback)) if val is not None
+                    history.val_loss.append(float(np.mean([float(loss_of(val[i:i + batch_size])) for i in
+                                                           range(0, len(val), batch_size)])) if val is not None
                                             else float("nan"))
                 history.updates.append(done)
                 history.train_loss.append(float(np.mean(chunk)))
@@ -199,14 +280,15 @@ def finetune_rollout(model: MANN, X, Y, starts, steps: int = 30, updates: int = 
                 bar.set_postfix(train=f"{history.train_loss[-1]:.4f}", val=f"{history.val_loss[-1]:.4f}")
                 if ckpt_path is not None:
                     ckpt_path.parent.mkdir(parents=True, exist_ok=True)
-                    _atomic_save({"config": model.config, "steps": steps, "model": model.state_dict(),
+                    _atomic_save({"config": model.config, "steps": steps, "closed_loop": closed_loop is not None,
+                                  "model": model.state_dict(),
                                   "optimizer": optimizer.state_dict(), "history": asdict(history), "done": done,
                                   "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state()},
                                  ckpt_path)
         bar.close()
     model.rollout_history = history
     model.metadata = {**getattr(model, "metadata", {}), "rollout": {
-        "steps": steps, "updates": updates, "batch_size": batch_size, "lr": lr, "weight_decay": weight_decay,
+        "steps": steps, "closed_loop": closed_loop is not None, "updates": updates, "batch_size": batch_size, "lr": lr, "weight_decay": weight_decay,
         "seed": seed, "wall_time_s": round(history.wall_time, 1), "history": asdict(history)}}
     return model.eval()
 
@@ -232,15 +314,20 @@ def finetune_mann_main(argv=None) -> int:
     parser.add_argument("--batch-size", type=int, default=64, help="sequences per update")
     parser.add_argument("--lr", type=float, default=1e-4)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--closed-loop", action="store_true", help="the generator in the loop (its own past path "
+                        "and blended future) instead of the recorded path (module docstring)")
     parser.add_argument("--resume", action="store_true", help="continue from OUT/rollout_checkpoint.pt")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     model = load_mann(args.model)
     ds = build_dataset(seed=args.data_seed, scale=args.scale, crouching=args.crouching, progress=not args.quiet)
-    starts = {split: sequence_starts(ds.clip, ds.frame, ds.test, args.steps, split) for split in ("train", "test")}
+    loop = ClosedLoop(model, ds, args.batch_size) if args.closed_loop else None
+    starts = {split: loop.starts(args.steps, split) if loop else sequence_starts(ds.clip, ds.frame, ds.test,
+                                                                                  args.steps, split)
+              for split in ("train", "test")}
     finetune_rollout(model, ds.X, ds.Y, starts["train"], args.steps, args.updates, batch_size=args.batch_size,
                      lr=args.lr, val_starts=starts["test"], seed=args.seed, out_dir=args.out, resume=args.resume,
-                     progress=False if args.quiet else None)
+                     progress=False if args.quiet else None, closed_loop=loop)
     out = Path(args.out)
     command = "adherent-lite finetune-mann " + " ".join(argv if argv is not None else sys.argv[2:])
     model.save(out / "mann.pt", metadata={**model.metadata, "finetune_command": command})
