@@ -166,3 +166,29 @@ def test_input_swap_with_a_model_of_known_dependence():
     assert r["past path"] == (0.0, 0.0)
     with pytest.raises(ValueError, match="X_donor must have shape"):
         input_swap(Copy(), base, donor[:5])
+
+
+def test_recorded_stops_of_a_constant_model():
+    """A network whose output is one constant frame (joint speed ‖ṡ‖ = c) gives c in both runs, its
+    generator stands still after the first step, and the recording's own joint speed at the end of
+    its stops is near zero (the synthetic people stand still)."""
+    from test_mann_generator import constant_model, standing_output
+
+    from adherent_lite.mann.model import MANN
+    from adherent_lite.mann.stopping import recorded_stops
+    from adherent_lite.mocap.synth import generate_clip
+    from adherent_lite.retarget import retarget
+    from adherent_lite.robots import icub
+
+    traj = retarget(generate_clip("forward", duration=30.0, seed=3).motion, icub(), progress=False)
+    y = standing_output()
+    y[LAYOUT.y["s_dot"]] = 0.0
+    y[LAYOUT.y["s_dot"].start] = 0.3
+    stops = recorded_stops(constant_model(y), traj, max_stops=2)
+    assert 1 <= len(stops) <= 2
+    for r in stops:
+        assert r["seconds"] >= 2.5 and r["recorded"] < 0.05
+        assert r["recorded path"] == pytest.approx(0.3) and r["generator"] == pytest.approx(0.3)
+        assert r["generator_base_speed"] < 1e-9
+    with pytest.raises(ValueError, match="upright"):
+        recorded_stops(MANN(input_size=161, output_size=113, n_experts=2, hidden=(8, 8), gating_hidden=(4, 4)), traj)

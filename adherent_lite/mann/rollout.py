@@ -1,27 +1,37 @@
-"""Multi-step (rollout) training of the MANN: the network fed its own joint state (ours).
+"""Multi-step (rollout) fine-tuning of the MANN: the network fed its own outputs (ours).
 
 Taught in ``book/08_mann.ipynb``.
 
 One-step training (thesis §5.5, :mod:`adherent_lite.mann.train`) shows the network only recorded
-inputs. In the generator it is fed its own joint state {s_i, ṡ_i} back as the next input's
-{s_{i−1}, ṡ_{i−1}}, and at 60 Hz that state predicts the next posture almost by itself: the
-network learns to continue the gait from the joints and hardly looks at the desired path
-(:func:`~adherent_lite.mann.stopping.input_swap`), so in the loop it does not stop when the stick
-is released (:mod:`adherent_lite.mann.stopping`).
+inputs. The generator feeds it its own: its joint state {s_i, ṡ_i} becomes the next input's
+{s_{i−1}, ṡ_{i−1}}, and the past half of the window (P, D, V up to the current point) is the path
+of the base it generated. A network that never saw its own slightly-off inputs has no reason to
+pull them back, and in the loop a model trained one step at a time did not stop when the stick was
+released (:mod:`adherent_lite.mann.stopping` has the measurements). Here a training sample is a
+sequence of T consecutive frames of one clip, its outputs compared with the recorded y of each
+frame (z-scored MSE, mean over the T steps, back-propagated through the chain: truncated BPTT),
+in one of two ways:
 
-Here a training sample is a sequence of T consecutive frames of one clip (rows
-:func:`sequence_starts`). The first input is the recorded x_k; in each later input x_{k+t} the
-joint state is replaced by the network's own prediction of the step before, everything else (the
-past and the desired future path, P, D, V, l) stays recorded: the path is teacher-forced, the
-joints run free. The loss is the z-scored MSE of all T outputs against the recorded y_{k+t},
-back-propagated through the whole chain (truncated BPTT). So the network is penalized when its own
-joint state drifts from the recorded one, and the only input that tells it how the recorded
-motion goes on, a stop included, is the desired path. ``steps=1`` is the one-step loss of
-:mod:`~adherent_lite.mann.train` (tested).
+* **Open loop** (:func:`rollout_loss`, rows :func:`sequence_starts`): the first input is the
+  recorded x_k; in each later input only the joint state is replaced by the network's previous
+  prediction; the past and future path stay recorded. ``steps=1`` is the one-step loss (tested).
+* **Closed loop** (:class:`ClosedLoop`): B :class:`~adherent_lite.mann.generator.TrajectoryGenerator` s
+  are restarted at the sequences' first frames (:meth:`~adherent_lite.mann.generator.TrajectoryGenerator.restart`)
+  and each step's input is the one the generator builds (:meth:`~adherent_lite.mann.generator.TrajectoryGenerator.prepare`):
+  its own generated past path, the clip's own future path as the user's u, blended with the
+  network's previous prediction by Eq. (5.4.3), its joint state; the network's output then
+  advances the generator (:meth:`~adherent_lite.mann.generator.TrajectoryGenerator.advance`: joint
+  limits, yaw, feasible base of Eq. 5.3.1). The gradient flows through the joint state, as in
+  the open loop; the generated path is data (the feasible base is not differentiable). The
+  training inputs are then what the network meets in use.
+
+Measured (:mod:`adherent_lite.mann.stopping`, "Why the one-step model did not stop"): the open loop
+made the generator worse (chattering steps); the closed loop made it stop.
 
 :func:`finetune_rollout` starts from a trained model (its z-score statistics are kept), with the
-thesis' AdamW (weight decay 2.5e-3) at a constant learning rate, checkpoints atomically and
-resumes. ``adherent-lite finetune-mann`` runs it on the chapter-8 dataset.
+thesis' AdamW (weight decay 2.5e-3) at a constant learning rate, minibatches of sequences drawn by
+a seeded generator; it checkpoints atomically and resumes. ``adherent-lite finetune-mann
+[--closed-loop]`` runs it on the chapter-8 (or, with ``--crouching``, chapter-10) dataset.
 """
 
 from __future__ import annotations

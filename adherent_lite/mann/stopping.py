@@ -168,3 +168,58 @@ def input_swap(model, X_base, X_donor) -> dict:
         X[:, cols] = X_donor[:, cols]
         out[group] = response(X)
     return out
+
+
+def recorded_stops(model, trajectory, min_seconds: float = 2.5, lead_seconds: float = 1.5, max_stops: int = 4,
+                   robot=None) -> list[dict]:
+    """Which fed-back input keeps the gait going: the network through the stops of a recorded clip,
+    two ways. Stops are runs of at least ``min_seconds`` where the features' current ground speed
+    is below 1 cm/s (the first ``max_stops`` that leave ``lead_seconds`` of walking before them);
+    each is run from ``lead_seconds`` before it to its end:
+
+    * ``"recorded path"``: the features' own inputs (past and future path of the recording), only
+      the joint state fed back from the network's previous output (what one-step training never
+      shows it);
+    * ``"generator"``: :meth:`~adherent_lite.mann.generator.TrajectoryGenerator.from_recording` at
+      the run's first frame, given the clip's own future path as u (its past path is then the one
+      it generates, its future blended with its own prediction).
+
+    Returns per stop: ``seconds`` (its length), the mean joint speed ‖ṡ‖ [rad/s] over its last second
+    for the recording (``recorded``) and both runs, and the generator's base ground speed over that
+    second [m/s] (``generator_base_speed``)."""
+    from adherent_lite.mann.features import CURRENT, FPS, LAYOUT, build_features, feature_frames
+    from adherent_lite.mann.generator import TrajectoryGenerator
+    from adherent_lite.mann.joystick import DesiredTrajectory
+
+    if model.input_size != LAYOUT.input_size:
+        raise ValueError(f"recorded_stops needs an upright MANN ({LAYOUT.input_size} inputs); got {model.input_size}")
+    min_seconds = as_positive(min_seconds, "min_seconds")
+    lead = int(round(as_positive(lead_seconds, "lead_seconds") * FPS))
+    X, Y = build_features(trajectory, robot)
+    frames = feature_frames(trajectory.n_frames)
+    still = np.hypot(*LAYOUT.points(X[:, LAYOUT.x["V"]])[:, CURRENT].T) < 0.01
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], still.astype(int), [0]])))
+    edges[-1] = min(edges[-1], len(X) - 1)  # a stop to the clip's end: its last frame has no next input
+    runs = [(a, b) for a, b in zip(edges[::2], edges[1::2]) if b - a >= min_seconds * FPS and a > lead]
+    s, s_dot = LAYOUT.x["s_prev"], LAYOUT.x["s_dot_prev"]
+    out = []
+    for a, b in runs[:max(int(max_stops), 0)]:
+        start = a - lead
+        x, speeds = X[start].copy(), []
+        for k in range(start, b):
+            y = model.predict(x)
+            speeds.append(np.linalg.norm(y[LAYOUT.y["s_dot"]]))
+            x = X[k + 1].copy()
+            x[s], x[s_dot] = y[LAYOUT.y["s"]], y[LAYOUT.y["s_dot"]]
+        gen = TrajectoryGenerator.from_recording(model, trajectory, frames[start], robot=robot)
+        for k in range(start + 1, b + 1):
+            P, D, V = (LAYOUT.points(X[k, LAYOUT.x[blk]])[CURRENT + 1:] for blk in ("P", "D", "V"))
+            gen.step(desired=DesiredTrajectory(P, D, V, 0.0, False))
+        g = gen.trajectory()
+        xy = g.base_positions[:, :2]
+        out.append({"seconds": float((b - a) / FPS),
+                    "recorded": float(np.linalg.norm(Y[b - FPS:b, LAYOUT.y["s_dot"]], axis=1).mean()),
+                    "recorded path": float(np.mean(speeds[-FPS:])),
+                    "generator": float(np.linalg.norm(g.joint_velocities[-FPS:], axis=1).mean()),
+                    "generator_base_speed": float(np.hypot(*(xy[-1] - xy[-1 - FPS])))})
+    return out
