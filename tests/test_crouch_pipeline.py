@@ -238,8 +238,10 @@ def test_upright_release_stores_the_axes_the_table_and_the_stop_report(tmp_path)
         def minutes_table(self):
             return [{"source": "synthetic", "category": "forward", "crouched": False, "minutes": 8.2}]
 
-    meta = release_upright(run, tmp_path / "out.pt", dataset=Dataset())
+    meta = release_upright(run, tmp_path / "out.pt", dataset=Dataset(), base=run / "mann.pt")
     saved = load_mann(tmp_path / "out.pt")
+    assert len(meta["recorded_stops"]) == 2 and meta["one_step"]["recorded_stops"] == meta["recorded_stops"]
+    assert meta["one_step"]["stop_report"]["rest"]["drift_m"] == pytest.approx(meta["stop_report"]["rest"]["drift_m"])
     assert tuple(saved.metadata["joystick_axes"]) == JOYSTICK_AXES and saved.metadata["minutes_table"][0]["minutes"] == 8.2
     assert set(meta["stop_report"]) == set(STOP_TESTS)
     direct = stop_test(saved, walk=STOP_TESTS["forward"], walk_seconds=4.0)  # the stored numbers are the test's

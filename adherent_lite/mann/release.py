@@ -9,7 +9,12 @@ Taught in ``book/08_mann.ipynb`` and ``book/10_crouching.ipynb``.
 * ``joystick_axes``: :data:`JOYSTICK_AXES`, which the generator then uses by default;
 * ``minutes_table``: the Table 5.1 analogue of the training data;
 * ``stop_report``: :func:`~adherent_lite.mann.stopping.stop_test` numbers (standing from rest,
-  stopping after forward, backward and left walking).
+  stopping after forward, backward and left walking);
+* ``recorded_stops``: :func:`~adherent_lite.mann.stopping.recorded_stops` through the stops of
+  :func:`stop_clip`, a synthetic forward walk the network never saw.
+
+``--base BASE`` (a run fine-tuned by ``adherent-lite finetune-mann``): also ``one_step``, the same
+two reports for BASE, the model the fine-tuning started from, so the chapter can compare them.
 
 ``python -m adherent_lite.mann.release RUN OUT [OTHER_RUN ...]`` does the same for a crouching run
 (``adherent-lite train-mann --crouching``), with in its metadata:
@@ -51,14 +56,31 @@ def stop_report(model) -> dict:
     return out
 
 
-def release_upright(run, out, seed: int = 0, scale: float = 1.0, dataset=None) -> dict:
+def stop_clip(robot=None):
+    """The held-out clip of the stored ``recorded_stops``: 30 s of synthetic forward walking (seed 3,
+    not a training clip) with stops of 4.4 and 6.5 s, retargeted."""
+    from adherent_lite.mocap.synth import generate_clip
+    from adherent_lite.retarget import retarget
+
+    return retarget(generate_clip("forward", duration=30.0, seed=3).motion, robot, progress=False)
+
+
+def _stop_reports(model, clip) -> dict:
+    from adherent_lite.mann.stopping import recorded_stops
+
+    return {"stop_report": stop_report(model), "recorded_stops": recorded_stops(model, clip)}
+
+
+def release_upright(run, out, seed: int = 0, scale: float = 1.0, dataset=None, base=None) -> dict:
     """Save ``run``'s upright model to ``out`` with the metadata of the module docstring; returns the
     metadata. ``dataset``: the :class:`~adherent_lite.mann.dataset.MannDataset` the run trained on
-    (default ``build_dataset(seed, scale)``, from the cache or built)."""
+    (default ``build_dataset(seed, scale)``, from the cache or built); ``base``: the MANN file a
+    fine-tuned run started from (its reports are stored as ``one_step``)."""
     import torch
 
     from adherent_lite.mann.dataset import build_dataset
     from adherent_lite.mann.model import load_mann
+    from adherent_lite.robots import icub
 
     torch.set_num_threads(1)  # one sample per generator step: threads only add overhead
     model = load_mann(Path(run) / "mann.pt")
@@ -66,9 +88,15 @@ def release_upright(run, out, seed: int = 0, scale: float = 1.0, dataset=None) -
         raise ValueError(f"{run} holds a MANN with {model.input_size} inputs; an upright one has 137")
     if dataset is None:
         dataset = build_dataset(seed=seed, scale=scale, progress=False)
+    clip = stop_clip(icub())
     model.metadata = {**model.metadata, "joystick_axes": list(JOYSTICK_AXES)}
-    metadata = json.loads(json.dumps({**model.metadata, "minutes_table": dataset.minutes_table(),
-                                      "stop_report": stop_report(model)}, default=float))
+    reports = _stop_reports(model, clip)
+    if base is not None:
+        one_step = load_mann(base)
+        one_step.metadata = {**one_step.metadata, "joystick_axes": list(JOYSTICK_AXES)}
+        reports["one_step"] = _stop_reports(one_step, clip)
+    metadata = json.loads(json.dumps({**model.metadata, "minutes_table": dataset.minutes_table(), **reports},
+                                     default=float))
     model.save(out, metadata=metadata)
     return metadata
 
@@ -109,15 +137,19 @@ def release_crouching(run, out, others=(), seed: int = 0, scale: float = 1.0, da
 
 
 def main(argv=None) -> int:
-    """``python -m adherent_lite.mann.release [--upright] RUN OUT [OTHER_RUN ...]``"""
+    """``python -m adherent_lite.mann.release [--upright [--base BASE]] RUN OUT [OTHER_RUN ...]``"""
     args = list(sys.argv[1:] if argv is None else argv)
     upright = "--upright" in args
     args = [a for a in args if a != "--upright"]
-    if len(args) < 2 or (upright and len(args) != 2):
+    base = None
+    if "--base" in args and args.index("--base") + 1 < len(args):
+        k = args.index("--base")
+        base, args = args[k + 1], args[:k] + args[k + 2:]
+    if len(args) < 2 or (upright and len(args) != 2) or (base is not None and not upright):
         print(main.__doc__)
         return 2
     if upright:
-        metadata = release_upright(args[0], args[1])
+        metadata = release_upright(args[0], args[1], base=base)
         for name, row in metadata["stop_report"].items():
             print(f"{name}: walked {row['walked_m']:.2f} m, then settled in {row['settle_s']:.2f} s, drifted "
                   f"{row['drift_m']:.2f} m, {row['steps_after']} steps")
