@@ -81,7 +81,18 @@ def test_finetuning_lowers_the_rollout_loss_is_seeded_and_resumes(tmp_path):
     assert (tmp_path / CHECKPOINT).exists()
     resumed = run(40, resume=True, out=tmp_path)
     assert all(torch.allclose(a, b) for a, b in zip(full.state_dict().values(), resumed.state_dict().values()))
-    assert resumed.metadata["rollout"]["steps"] == 8
+    assert resumed.metadata["rollout_stages"][-1]["steps"] == 8
+    from adherent_lite.mann.rollout import model_from_checkpoint
+
+    tiny_model().save(tmp_path / "base.pt", metadata={"epochs": 3})
+    exported = model_from_checkpoint(tmp_path / "base.pt", tmp_path)
+    assert all(torch.equal(a, b) for a, b in zip(resumed.state_dict().values(), exported.state_dict().values()))
+    stage = exported.metadata["rollout_stages"][-1]
+    assert exported.metadata["epochs"] == 3 and stage["updates_done"] == 40 and stage["lr"] == 1e-3
+    with pytest.raises(ValueError, match="another architecture"):
+        bad = MANN(n_experts=3, hidden=(16, 16), gating_hidden=(4, 4))
+        bad.save(tmp_path / "bad.pt")
+        model_from_checkpoint(tmp_path / "bad.pt", tmp_path)
 
 
 def test_bad_input(tmp_path):
@@ -127,7 +138,7 @@ def test_cli_finetunes_a_saved_model_on_the_chapter_dataset(tmp_path, monkeypatc
                  "--updates", "3", "--batch-size", "2", "--quiet"]) == 0
     assert calls == [{"seed": 0, "scale": 1.0, "crouching": False, "progress": False}]
     model = load_mann(out / "mann.pt")
-    assert model.metadata["initial_joints"] == [0.0] * 32 and model.metadata["rollout"]["updates"] == 3
+    assert model.metadata["initial_joints"] == [0.0] * 32 and model.metadata["rollout_stages"][-1]["updates"] == 3
     assert "finetune-mann" in model.metadata["finetune_command"] and "3 updates" in capsys.readouterr().out
 
 
@@ -202,4 +213,4 @@ def test_closed_loop_finetuning_runs_and_lowers_its_loss(one_clip_dataset):
     tuned = finetune_rollout(model, ds.X, ds.Y, starts, steps=5, updates=30, batch_size=4, lr=1e-3,
                              val_starts=starts[::20], log_every=10, progress=False, closed_loop=loop)
     h = tuned.rollout_history
-    assert h.val_loss[-1] < h.val_loss[0] and tuned.metadata["rollout"]["closed_loop"]
+    assert h.val_loss[-1] < h.val_loss[0] and tuned.metadata["rollout_stages"][-1]["closed_loop"]

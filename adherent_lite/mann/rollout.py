@@ -264,6 +264,8 @@ def finetune_rollout(model: MANN, X, Y, starts, steps: int = 30, updates: int = 
             history, done = RolloutHistory(**ckpt["history"]), ckpt["done"]
             rng.bit_generator.state = ckpt["numpy_rng"]
             torch.set_rng_state(ckpt["torch_rng"])
+        settings = {"steps": steps, "closed_loop": closed_loop is not None, "updates": updates, "batch_size": batch_size,
+                    "lr": lr, "weight_decay": weight_decay, "seed": seed}
         bar = tqdm(total=updates, initial=done, desc=f"rollout T={steps}", unit="update",
                    disable=None if progress is None else not progress)
         chunk, start = [], time.perf_counter()
@@ -291,15 +293,37 @@ def finetune_rollout(model: MANN, X, Y, starts, steps: int = 30, updates: int = 
                 if ckpt_path is not None:
                     ckpt_path.parent.mkdir(parents=True, exist_ok=True)
                     _atomic_save({"config": model.config, "steps": steps, "closed_loop": closed_loop is not None,
-                                  "model": model.state_dict(),
+                                  "settings": settings, "model": model.state_dict(),
                                   "optimizer": optimizer.state_dict(), "history": asdict(history), "done": done,
                                   "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state()},
                                  ckpt_path)
         bar.close()
     model.rollout_history = history
-    model.metadata = {**getattr(model, "metadata", {}), "rollout": {
-        "steps": steps, "closed_loop": closed_loop is not None, "updates": updates, "batch_size": batch_size, "lr": lr, "weight_decay": weight_decay,
-        "seed": seed, "wall_time_s": round(history.wall_time, 1), "history": asdict(history)}}
+    _add_stage(model, settings, history)
+    return model.eval()
+
+
+def _add_stage(model: MANN, settings: dict, history: RolloutHistory) -> None:
+    """Append one fine-tuning stage to ``model.metadata["rollout_stages"]`` (provenance)."""
+    metadata = getattr(model, "metadata", {})
+    stage = {**settings, "updates_done": history.updates[-1] if history.updates else 0,
+             "wall_time_s": round(history.wall_time, 1), "history": asdict(history)}
+    model.metadata = {**metadata, "rollout_stages": [*metadata.get("rollout_stages", []), stage]}
+
+
+def model_from_checkpoint(base, run_dir) -> MANN:
+    """The model of a fine-tuning run's ``rollout_checkpoint.pt`` (e.g. a run stopped early, or its best
+    update): the MANN file ``base`` it started from, with the checkpoint's weights and, appended to
+    its metadata's ``rollout_stages``, the stage so far (settings, updates done, history)."""
+    from adherent_lite.mann.model import load_mann
+
+    model = load_mann(base)
+    ckpt = torch.load(Path(run_dir) / CHECKPOINT, map_location="cpu", weights_only=False)
+    if ckpt["config"] != model.config:
+        raise ValueError(f"{run_dir} fine-tuned another architecture than {base}")
+    model.load_state_dict(ckpt["model"])
+    settings = ckpt.get("settings", {"steps": ckpt["steps"], "closed_loop": ckpt.get("closed_loop", False)})
+    _add_stage(model, settings, RolloutHistory(**ckpt["history"]))
     return model.eval()
 
 
