@@ -14,7 +14,8 @@ Each :meth:`TrajectoryGenerator.step` (one 60 Hz frame) does:
    previous output. Past velocities are central differences of the generated ground positions, as
    in the features (the current one, with no next frame yet, a backward difference). As in the
    original implementation, the window is centred on the last generated frame, the one of s_{i−1}
-   (in the training features it is one frame later): the base of frame i needs s_i.
+   (in the training features it is one frame later: measured harmless, :mod:`~adherent_lite.mann.stopping`):
+   the base of frame i needs s_i.
 3. **Network** — blending coefficients θ_i and y_i (the normalization inside the model).
 4. **Stop detection** (§5.4.1) — if ‖y_i − y_{i−1}‖ < τ_stop = 0.05, y_i the output of Eq. (5.4.2)
    in its own units (m, m/s, unit vectors, rad, rad/s), the base yaw rate is set to 0: no residual
@@ -40,8 +41,9 @@ network's previous head prediction blended (τ_H 1.5) with the button's constant
 averages of the training data, else the thesis' Table 6.4 values).
 
 **Stop detection** (§5.4.1; ``stop_threshold`` changes τ_stop) compares consecutive outputs y_i
-in the units of Eq. (5.4.2), not z-scored; why, and why the shipped model nonetheless never stops
-(measured), is in :mod:`adherent_lite.mann.stopping`.
+in the units of Eq. (5.4.2), not z-scored; why, and why a model trained one step at a time does not
+stop in this loop (measured), is in :mod:`adherent_lite.mann.stopping`; :mod:`adherent_lite.mann.rollout`
+trains with this loop (:meth:`restart`, :meth:`prepare`, :meth:`advance`).
 
 **Cost of a step**: ≤ 0.5 ms on one core for the upright model (goal met; measured, and how, in
 ``benchmarks/bench_mann.py``).

@@ -35,7 +35,7 @@ Why we tried it: predicting s_i itself, the trained network's one-step error on 
 between frames has a scale ten times smaller (0.49° against 4.9° for the posture, shared over the
 joints). Measured: it does not make the generator stop; without input noise the posture drifts
 (the knees folded to −120° in 8 s), with noise it walks at half speed (``mann.stopping``, "Why
-the model does not stop").
+a one-step model does not stop").
 
 Dropout: keep probability 0.7 (drop 0.3) on the input of every layer of both networks, active in
 train mode only.

@@ -137,6 +137,19 @@ class ClosedLoop:
         k = sequence_starts(ds.clip, ds.frame, ds.test, as_count(steps, "steps") + 1, split)
         return k[ds.frame[k] >= 51]
 
+    def transitions(self, starts: np.ndarray, still: float = 0.05, moving: float = 0.15) -> np.ndarray:
+        """The ``starts`` whose row is a start or a stop in the making: of the recorded ground speeds
+        now and at the window's last point (1 s ahead), one is below ``still`` and the other above
+        ``moving`` [m/s]. Repeating them in the rows drawn (``finetune-mann --transition-weight``)
+        shows the network more of the rare moments when the joystick starts or stops the gait."""
+        from adherent_lite.mann.features import CURRENT
+
+        starts = np.asarray(starts, int)
+        V = self.layout.points(self.dataset.X[starts, self.layout.x["V"]].astype(np.float64))
+        now, ahead = np.hypot(V[:, CURRENT, 0], V[:, CURRENT, 1]), np.hypot(V[:, -1, 0], V[:, -1, 1])
+        slow, fast = np.minimum(now, ahead), np.maximum(now, ahead)
+        return starts[(slow < as_real(still, "still", low=0.0)) & (fast > as_real(moving, "moving", low=0.0))]
+
     def _trajectory(self, clip: int):
         if clip not in self._trajectories:
             self._trajectories[clip] = self.dataset.trajectory(self.dataset.clips[clip].name)
@@ -350,6 +363,9 @@ def finetune_mann_main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--closed-loop", action="store_true", help="the generator in the loop (its own past path "
                         "and blended future) instead of the recorded path (module docstring)")
+    parser.add_argument("--transition-weight", type=int, default=0, metavar="W",
+                        help="with --closed-loop: draw the sequences that start at a start or stop (ClosedLoop."
+                        "transitions) W + 1 times as often (default 0: uniformly)")
     parser.add_argument("--resume", action="store_true", help="continue from OUT/rollout_checkpoint.pt")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
@@ -359,6 +375,8 @@ def finetune_mann_main(argv=None) -> int:
     starts = {split: loop.starts(args.steps, split) if loop else sequence_starts(ds.clip, ds.frame, ds.test,
                                                                                   args.steps, split)
               for split in ("train", "test")}
+    if loop and args.transition_weight > 0:
+        starts["train"] = np.concatenate([starts["train"], *[loop.transitions(starts["train"])] * args.transition_weight])
     finetune_rollout(model, ds.X, ds.Y, starts["train"], args.steps, args.updates, batch_size=args.batch_size,
                      lr=args.lr, val_starts=starts["test"], seed=args.seed, out_dir=args.out, resume=args.resume,
                      progress=False if args.quiet else None, closed_loop=loop)

@@ -30,39 +30,43 @@ frames already has the base shuffling (0.18 m/s over 1/6 s). In a longer script 
 steering, sideways, backwards, slowly, with stops) it fired once while moving: one frame of a
 commanded steering walk at 0.13 m/s (‖Δy‖ 0.042); z-scored never.
 
-**Why the model does not stop, and what did not fix it** (measured; the notes chapter 8 cites).
-:func:`input_swap` on held-out standing frames: given the joint
-state of walking frames, the shipped network predicts a joint speed of 4.9 rad/s (walking frames:
-5.7, standing: 0.18); given their desired future path instead, 0.58 rad/s (while its predicted
-path moves as walking's, 0.53 of 0.65 m). At 60 Hz the next posture follows from s_{i−1}, ṡ_{i−1},
-so one-step training never needs the desired path to predict the joints, and in the loop the
-joint state keeps the gait going. Even driven by a recorded clip's own future path through its
-stops (four stops of the version 2 synthetic forward clip of seed 0), the network keeps walking at
-0.35–0.46 m/s in the last second of a 4 s stop, and at 0.31–0.48 m/s with the whole future window
-taken from the data (no blending with its own prediction). The first dataset was part of the
-cause — with 1.5–3 s stops fewer than 0.01 % of its 2 s windows were still — but not all of it:
-on the clips of ``mocap.synth`` version 2 (3–6 s stops, 5 % of the windows still), models
-trained four ways still kept stepping after release (:func:`stop_test`, 6 s after 4 s
-of walking: none came to rest): the thesis' recipe, 10 epochs (drift 0.26–1.0 m; its one-step
-error on still frames is 0.8° on the worst joint per frame, as large as the motion between
-frames), residual joint outputs (``mann.model``, 6 epochs: the posture drifted until the knees
-folded to −120°), residual outputs with noise 0.1 on the joint state (``mann.train``, 4 epochs:
-walks at half the speed, still steps), and noise of std 1 on the joint velocities (``mann.train``,
-10 epochs: 0.03 m of drift from rest at epoch 8 but 1.3 m at epoch 10, 0.28–0.46 m/s in the last
-second of the recorded stops, and ``input_swap`` still gives the joints of standing frames 6.1 of
-walking's 6.7 rad/s from the joint state alone: the posture s_{i−1} carries the gait phase). A
-crude aggregation of the network's own rollouts (DAgger-like: the generator driven by training
-clips' own future paths from each still moment on, every generated input labelled with the clip's
-output at that frame, 2 epochs of fine-tuning per round) swung from a model that stood still and
-would not walk (round 1: 0.05 m in 4 s of forward command) to one that would not stop (round 2:
-1.85 m of drift from rest): labels taken at the same time but at another gait phase contradict
-each other. Short rollouts started from recorded states (:meth:`~adherent_lite.mann.generator.TrajectoryGenerator.from_recording`,
-0.5 s from 2000 random training frames, each input labelled with the next feature row's outputs,
-two rounds) made it worse: chattering side-steps (83–103 footsteps in 10 s) and 0.9 m of drift
-from rest. A suspect: the one-frame offset between this loop's window (centred on the frame of
-s_{i−1}) and the features' (one frame later), which makes such labels contradict the training
-pairs. Next to try: that offset removed, then scheduled sampling again; noise on the posture; a
-standing posture with sway in the synthetic data.
+**Why a one-step model does not stop, and what made ours stop** (measured; the notes chapter 8
+cites). The one-step model here is the upright model trained as the thesis trains (``mann.train``,
+10 epochs on ``mocap.synth`` version 1 data); the fixes were tried on version 2 data (3–6 s stops,
+5 % of the 2 s windows still; version 1 had fewer than 0.01 %).
+
+* :func:`input_swap` on held-out standing frames: given the joint state of walking frames, the
+  one-step network predicts a joint speed of 4.9 rad/s (walking frames: 5.7, standing: 0.18);
+  given their desired future path, 0.58 rad/s. At 60 Hz the next posture follows from s_{i−1},
+  ṡ_{i−1}, so one-step training never needs the desired path to predict the joints.
+* But that is one step. :func:`recorded_stops` runs the network through four stops of a recorded
+  clip (version 2, forward, seed 0), from 1.5 s before each to its end. With the recorded past
+  and future path and only the joint state fed back, the one-step model comes nearly to rest:
+  0.28–0.56 rad/s over the stop's last second (the recording: 0.01). In the generator, with the
+  same future but its own past path (the base it generates), it keeps stepping: 3.0–3.7 rad/s,
+  the base at 0.24–0.27 m/s. So the **generated past path** keeps the gait going: the past half
+  of the window still says "walking" for 0.8 s after a stop request, and a network that never saw
+  its own slightly-off past continues it.
+* The one-frame offset between the generator's window (centred on the frame of s_{i−1}) and the
+  features' (one frame later) is not the cause: moving the recorded past window one frame back
+  changes the one-step joint prediction by 0.02° on average (its one-step error: 0.45°).
+* Tried before, none of which stopped (drift over the 6 s after the release, :func:`stop_test`):
+  the thesis' recipe on version 2 data (0.26–1.0 m); residual joint outputs (``mann.model``: the
+  posture drifted until the knees folded to −120°); noise on the joint state or on the joint
+  velocities (``mann.train``: 0.03 m from rest at one epoch, 1.3 m two epochs later); aggregating
+  generated inputs labelled with the recording's outputs (DAgger-like; models that would not walk
+  or would not stop: labels at another gait phase contradict each other); **open-loop rollout
+  fine-tuning** (:mod:`adherent_lite.mann.rollout`: the joint state fed back, the path recorded;
+  800 updates): better with the recorded path (0.14–0.24 rad/s) and worse in the generator
+  (58–98 chattering footsteps in 6 s, 1.5–5.6 m of drift).
+* **Closed-loop rollout fine-tuning** (:mod:`adherent_lite.mann.rollout`: the generator in the
+  loop, its own past path and blended future, 0.5 s sequences) made it stop: after 600 updates
+  through the generator (lr 1e-4) the same four recorded stops end at 0.15–0.44 rad/s and the
+  base at 0.01–0.03 m/s, and :func:`stop_test` drifts 0.06–0.18 m with 2–5 steps after the
+  release. At that learning rate the behaviour swings between checkpoints (at 1000 updates it
+  chattered after backward and sideways walking again), so the shipped model adds a second stage
+  at lr 2e-5 and was picked among its checkpoints by :func:`stop_test` and the chapter-9 walks
+  (``data/README.md``).
 """
 
 from __future__ import annotations

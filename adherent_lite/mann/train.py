@@ -31,8 +31,9 @@ epochs with T_mul = 2, minibatches of 32 random samples, 150 epochs, dropout kee
   target change is measured from the noisy posture, s_i − (s_{i−1} + n): the network learns to
   take a perturbed posture back to the data's next one. (Residual outputs without noise drift: the
   network never saw a posture off the data, so its small errors add up; measured: the knees
-  folded to −120° within 8 s of slow walking.) Measured on the stop: no noise tried so far makes
-  the generator stop (``mann.stopping``, "Why the model does not stop").
+  folded to −120° within 8 s of slow walking.) Measured on the stop: no noise tried made the
+  generator stop; closed-loop fine-tuning did (``mann.rollout``; ``mann.stopping``, "Why a one-step
+  model does not stop").
 * **Shared joint scales (ours, off by default).** z-scoring each feature by its own std makes a
   joint the synthetic data barely moves (the neck: std 0.3°) a giant in the loss and in the input:
   a held-out real CMU clip, whose neck moves 10°, arrives 30–70 std away and the network's output is
