@@ -214,3 +214,18 @@ def test_closed_loop_finetuning_runs_and_lowers_its_loss(one_clip_dataset):
                              val_starts=starts[::20], log_every=10, progress=False, closed_loop=loop)
     h = tuned.rollout_history
     assert h.val_loss[-1] < h.val_loss[0] and tuned.metadata["rollout_stages"][-1]["closed_loop"]
+
+
+def test_transitions_are_the_starts_and_stops_of_the_recording(one_clip_dataset):
+    """Against the clip's own base speeds (central differences of its ground positions), now and
+    60 frames ahead."""
+    from adherent_lite.mann.rollout import ClosedLoop
+
+    ds, traj = one_clip_dataset
+    loop = ClosedLoop(tiny_model(), ds, batch_size=1)
+    starts = loop.starts(5)
+    speed = np.hypot(*np.gradient(traj.base_positions[:, :2], axis=0).T) * 60
+    now, ahead = speed[ds.frame[starts]], speed[ds.frame[starts] + 60]
+    expected = starts[(np.minimum(now, ahead) < 0.05) & (np.maximum(now, ahead) > 0.15)]
+    found = loop.transitions(starts)
+    assert len(expected) > 0 and np.array_equal(found, expected)
