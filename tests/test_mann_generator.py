@@ -396,3 +396,30 @@ def test_from_recording_rebuilds_the_features_of_that_frame():
     gen.step((0.0, 0.0), (1.0, 0.0))
     H = HEAD_LAYOUT.points(gen.last_input[HEAD_LAYOUT.x["H"]])[:CURRENT + 1]
     np.testing.assert_allclose(H, HEAD_LAYOUT.points(Xh[k - frames[0], HEAD_LAYOUT.x["H"]])[:CURRENT + 1], atol=1e-9)
+
+
+def test_prepare_then_advance_is_a_step_and_restart_checks_its_input():
+    """step = prepare + the network + advance (a network outside the generator, e.g. one being
+    trained, gets the same input and gives the same frame); advance needs a prepared input;
+    restart rejects a frame without the recorded past it needs and a features row of another size."""
+    from adherent_lite.mann.features import build_features
+    from adherent_lite.mocap.synth import generate_clip
+    from adherent_lite.retarget import retarget
+    from adherent_lite.robots import icub
+
+    net = MANN(**SMALL)
+    a, b = TrajectoryGenerator(net), TrajectoryGenerator(net)
+    for _ in range(5):
+        state = a.step((1.0, 0.0), (1.0, 0.0))
+        x = b.prepare((1.0, 0.0), (1.0, 0.0))
+        np.testing.assert_allclose(x, a.last_input, atol=1e-5)  # the two networks agree to float32 rounding
+        other = b.advance(net.predict(x))
+        np.testing.assert_allclose(other.base_pose, state.base_pose, atol=1e-5)
+    with pytest.raises(RuntimeError, match="prepare"):
+        b.advance(net.predict(x))
+    traj = retarget(generate_clip("forward", 4.0, seed=0).motion, icub(), progress=False)
+    X, _ = build_features(traj)
+    with pytest.raises(ValueError, match="frame must leave 51"):
+        b.restart(traj, 20, X[0])
+    with pytest.raises(ValueError, match="features_row"):
+        b.restart(traj, 60, X[0, :100])
