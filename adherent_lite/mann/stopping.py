@@ -64,9 +64,11 @@ cites). The one-step model here is the upright model trained as the thesis train
   through the generator (lr 1e-4) the same four recorded stops end at 0.15–0.44 rad/s and the
   base at 0.01–0.03 m/s, and :func:`stop_test` drifts 0.06–0.18 m with 2–5 steps after the
   release. At that learning rate the behaviour swings between checkpoints (at 1000 updates it
-  chattered after backward and sideways walking again), so the shipped model adds a second stage
-  at lr 2e-5 and was picked among its checkpoints by :func:`stop_test` and the chapter-9 walks
-  (``data/README.md``).
+  chattered after backward and sideways walking again), so the shipped model adds stages at lr
+  2e-5, the last with 1 s sequences (T = 60), each picked among its checkpoints (every 100
+  updates) by :func:`stop_test` and the chapter-9 walks (``data/README.md``). The 1 s sequences
+  made the stop complete: after forward and backward walking the base is at rest (2 cm/s rule)
+  3.4–3.5 s after the release, 2 steps, 0.12–0.15 m of drift.
 """
 
 from __future__ import annotations
