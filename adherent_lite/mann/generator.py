@@ -17,11 +17,11 @@ Each :meth:`TrajectoryGenerator.step` (one 60 Hz frame) does:
    (in the training features it is one frame later: measured harmless, :mod:`~adherent_lite.mann.stopping`):
    the base of frame i needs s_i.
 3. **Network** — blending coefficients θ_i and y_i (the normalization inside the model).
-4. **Stop detection** (§5.4.1) — if ‖y_i − y_{i−1}‖ < τ_stop = 0.05, y_i the output of Eq. (5.4.2)
-   in its own units (m, m/s, unit vectors, rad, rad/s), the base yaw rate is set to 0: no residual
+4. **Stop detection** (§5.4.1; ``stop_threshold`` changes τ_stop) — if ‖y_i − y_{i−1}‖ < τ_stop =
+   0.05, y_i the output of Eq. (5.4.2) in its own units (m, m/s, unit vectors, rad, rad/s; why not
+   z-scored: :mod:`adherent_lite.mann.stopping`), the base yaw rate is set to 0: no residual
    in-place rotation once the network has stopped (a "desired stop at the network level", which
-   the thesis notes may come several frames after the stick is released); see
-   :mod:`adherent_lite.mann.stopping`.
+   the thesis notes may come several frames after the stick is released).
 5. **Configuration** — s_i, clipped to the joint limits (the retargeted data respects them; a
    prediction beyond them has no kinematic meaning), becomes the joint positions; the base yaw
    integrates ḃ_i (roll and
@@ -40,10 +40,9 @@ network's previous head prediction blended (τ_H 1.5) with the button's constant
 :class:`~adherent_lite.mann.crouch.HeadTargets` (default: ``model.metadata["head_targets"]``, the
 averages of the training data, else the thesis' Table 6.4 values).
 
-**Stop detection** (§5.4.1; ``stop_threshold`` changes τ_stop) compares consecutive outputs y_i
-in the units of Eq. (5.4.2), not z-scored; why, and why a model trained one step at a time does not
-stop in this loop (measured), is in :mod:`adherent_lite.mann.stopping`; :mod:`adherent_lite.mann.rollout`
-trains with this loop (:meth:`restart`, :meth:`prepare`, :meth:`advance`).
+Why a model trained one step at a time does not stop in this loop (measured) is in
+:mod:`adherent_lite.mann.stopping`; :mod:`adherent_lite.mann.rollout` trains with this loop
+(:meth:`restart`, :meth:`prepare`, :meth:`advance`).
 
 **Cost of a step**: ≤ 0.5 ms on one core for the upright model (goal met; measured, and how, in
 ``benchmarks/bench_mann.py``).

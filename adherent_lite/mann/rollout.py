@@ -129,6 +129,8 @@ class ClosedLoop:
         robot = icub()
         self.generators = [TrajectoryGenerator(model, robot=robot) for _ in range(as_count(batch_size, "batch_size"))]
         self._trajectories = {}
+        self._crouched = (dataset.crouch > 0.5 if self.layout.head and dataset.crouch is not None
+                          else np.zeros(len(dataset.X), bool))  # the crouch button of each row
 
     def starts(self, steps: int, split: str = "train") -> np.ndarray:
         """Rows k where a closed-loop sequence of ``steps`` frames can start: rows k … k+steps
@@ -174,7 +176,7 @@ class ClosedLoop:
         gens = self.generators[:rows.shape[0]]
         for gen, row in zip(gens, rows[:, 0]):
             gen.restart(self._trajectory(int(ds.clip[row])), int(ds.frame[row]), ds.X[row])
-        crouched = np.zeros(len(ds.X), bool) if ds.crouch is None or not self.layout.head else ds.crouch > 0.5
+        crouched = self._crouched
         xc, yc, scale, offset = feedback
         total, pred = 0.0, None
         for t in range(1, rows.shape[1]):
