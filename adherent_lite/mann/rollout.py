@@ -226,7 +226,7 @@ def finetune_rollout(model: MANN, X, Y, starts, steps: int = 30, updates: int = 
     instead of the recorded path."""
     from tqdm.auto import tqdm
 
-    from adherent_lite.mann.train import _seeded_torch
+    from adherent_lite.mann.train import seeded_torch
 
     if not isinstance(model, MANN):
         raise TypeError(f"model must be a MANN; got {type(model).__name__}")
@@ -264,7 +264,7 @@ def finetune_rollout(model: MANN, X, Y, starts, steps: int = 30, updates: int = 
             return closed_loop.loss(model, rows, y, feedback)
         index = torch.from_numpy(rows)
         return rollout_loss(model, x[index], y[index], feedback)
-    with _seeded_torch(seed):
+    with seeded_torch(seed):
         optimizer = torch.optim.AdamW(model.parameters(), lr=as_real(lr, "lr", low=0, low_open=True),
                                       weight_decay=as_real(weight_decay, "weight_decay", low=0))
         history, done = RolloutHistory(), 0

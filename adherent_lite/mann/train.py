@@ -111,7 +111,9 @@ def normalization(X: np.ndarray, Y: np.ndarray, x_groups=(), y_groups=()) -> tup
 
 
 @contextlib.contextmanager
-def _seeded_torch(seed: int):
+def seeded_torch(seed: int):
+    """torch seeded with ``seed`` and one intra-op thread inside the block; the caller's random state
+    and thread count are restored after (the determinism of the trainings here)."""
     threads = torch.get_num_threads()
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
@@ -198,7 +200,7 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
     ckpt_path = None if out_dir is None else Path(out_dir) / CHECKPOINT
     if resume and (ckpt_path is None or not ckpt_path.exists()):
         raise FileNotFoundError(f"resume=True needs a checkpoint; {ckpt_path} does not exist")
-    with _seeded_torch(seed):
+    with seeded_torch(seed):
         model = MANN(input_size=X_train.shape[1], output_size=Y_train.shape[1], **architecture)
         Y_fit = model.residual_target(X_train, Y_train)  # Y itself unless the architecture has residual outputs
         model.set_normalization(*normalization(X_train, Y_fit, groups.get("x_std_groups", ()),
