@@ -63,8 +63,6 @@ stored one, else the mean joint posture of the training outputs).
 from __future__ import annotations
 
 import math
-import numbers
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -72,68 +70,16 @@ from adherent_lite.checks import as_array
 from adherent_lite.mann import crouch as crouch_button
 from adherent_lite.mann import joystick
 from adherent_lite.mann.features import CURRENT, FPS, HEAD_LAYOUT, LAYOUT, N_POINTS, WINDOW_OFFSETS
+from adherent_lite.mann.frames import BASE_UPRIGHT, GeneratorState, base_rotation, frames_trajectory, pose
 from adherent_lite.mann.head import HEAD_FRAME
 from adherent_lite.mann.model import MANN, SamplePredictor
 from adherent_lite.retarget.base import FeasibleBase
 from adherent_lite.retarget.trajectory import RetargetedTrajectory
 
 STOP_THRESHOLD = 0.05
-BASE_UPRIGHT = np.diag([-1.0, -1.0, 1.0])  # root_link's frontal −x along world +x, z up
 PAST = WINDOW_OFFSETS[:CURRENT + 1]          # frame offsets −50 … 0
 N_HISTORY = -PAST[0] + 2                     # frames −51 … 0 kept (the oldest for a central difference)
 N_FUTURE = N_POINTS - CURRENT - 1            # r = 6
-_POSE_TEMPLATE = np.zeros((4, 4))            # a homogeneous transform's last row, to fill in
-_POSE_TEMPLATE[3, 3] = 1.0
-
-
-@dataclass(frozen=True)
-class GeneratorState:
-    """One generated frame: ``time`` [s], ``base_pose`` (4, 4) ᴵH_B, ``joint_positions`` and
-    ``joint_velocities`` (32,) (the network's s_i, ṡ_i), ``support_foot`` / ``support_vertex`` /
-    ``contact_point`` of §5.3.1, ``blending`` θ_i (K,) (NaN for the initial frame, which no prediction made), ``facing_direction`` (2,) in the world,
-    ``stopped`` (the stop detection fired), ``future`` (6, 2) the blended future ground positions
-    of the input, in the world frame; ``head`` (3,) the world position of the ``head`` frame and
-    ``crouch`` the button (False for a model without head features)."""
-
-    time: float
-    base_pose: np.ndarray
-    joint_positions: np.ndarray
-    joint_velocities: np.ndarray
-    support_foot: str
-    support_vertex: int
-    contact_point: np.ndarray
-    blending: np.ndarray
-    facing_direction: np.ndarray
-    stopped: bool
-    future: np.ndarray
-    head: np.ndarray
-    crouch: bool
-
-
-def _rz(yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _base_rotation(yaw: float) -> np.ndarray:
-    """ᴵR_B = R_z(yaw) BASE_UPRIGHT, written out (BASE_UPRIGHT only flips the signs of two columns)."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[-c, s, 0.0], [-s, -c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _reading(value) -> tuple[float, float] | None:
-    """A joystick direction as a pair of floats when it plainly is one ((2,) tuple, list or float
-    array), to recognise a held stick; None otherwise (then it is checked and processed again)."""
-    if type(value) is tuple and len(value) == 2 and type(value[0]) is float and type(value[1]) is float:
-        return value
-    if isinstance(value, np.ndarray):
-        return (float(value[0]), float(value[1])) if value.shape == (2,) and value.dtype.kind == "f" else None
-    if isinstance(value, (tuple, list)) and len(value) == 2 and all(
-            isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)) for v in value):
-        return float(value[0]), float(value[1])
-    return None
-
-
 class TrajectoryGenerator:
     """Autoregressive MANN generation driven by joystick directions (module docstring).
 
@@ -193,7 +139,7 @@ class TrajectoryGenerator:
         # face +x exactly: undo the yaw the posture gives the facing direction
         self._yaw = 0.0
         self._yaw = -float(np.arctan2(*self._facing(BASE_UPRIGHT, s0)[::-1]))
-        R = _rz(self._yaw) @ BASE_UPRIGHT
+        R = base_rotation(self._yaw)
         position = self._base.start(R, s0, (0.0, 0.0))
         self._facing_now = self._facing(R, s0)
         head = self._head_position(R, position)
@@ -268,7 +214,7 @@ class TrajectoryGenerator:
         facing = facing_directions(H[rows, :3, :3], chest_rotations(H[rows], S[rows], self.robot))
         M = H[frame, :3, :3] @ BASE_UPRIGHT.T
         self._yaw = float(np.arctan2(M[1, 0], M[0, 0]))
-        R = _base_rotation(self._yaw)
+        R = base_rotation(self._yaw)
         position = self._base.start(R, S[frame], H[frame, :2, 3])
         self._history[:, :2], self._history[:, 2:4] = H[rows, :2, 3], facing
         if self.crouching:
@@ -316,7 +262,7 @@ class TrajectoryGenerator:
         """The user's future (blocks, r, 2) for the joystick reading and the button, and the reading
         as floats (None when it is not a plain pair); reused while they do not change (a held
         stick: no joystick processing at all)."""
-        m, f = _reading(motion_direction), _reading(facing_direction)
+        m, f = joystick.plain_pair(motion_direction), joystick.plain_pair(facing_direction)
         key = None if m is None or f is None else (m, f, crouch)
         if key is not None and key == self._u_key:
             return self._U, key
@@ -413,7 +359,7 @@ class TrajectoryGenerator:
         s = np.clip(y[self._s], self.robot.lower_limits, self.robot.upper_limits)
         s_dot = y[self._s_dot]
         self._yaw += 0.0 if stopped else float(y[self._yaw_rate]) * self._dt
-        R = _base_rotation(self._yaw)
+        R = base_rotation(self._yaw)
         position = self._base.step(R, s)
         facing = self._facing(R)
         head = self._head_position(R, position)
@@ -430,10 +376,9 @@ class TrajectoryGenerator:
 
     def _record(self, t, R, position, s, s_dot, theta, stopped, future, motion, facing, head, crouch,
                 reading=None) -> GeneratorState:
-        H = _POSE_TEMPLATE.copy()
-        H[:3, :3], H[:3, 3] = R, position
-        state = GeneratorState(float(t), H, s, s_dot, self._base.foot, self._base.vertex, self._base.contact.copy(),
-                               theta, self._facing_now.copy(), bool(stopped), future, head, bool(crouch))
+        state = GeneratorState(float(t), pose(R, position), s, s_dot, self._base.foot, self._base.vertex,
+                               self._base.contact.copy(), theta, self._facing_now.copy(), bool(stopped), future, head,
+                               bool(crouch))
         self._frames.append(state)
         if reading is None:
             reading = (tuple(map(float, motion)), tuple(map(float, facing)))
@@ -447,17 +392,4 @@ class TrajectoryGenerator:
 
     def trajectory(self) -> RetargetedTrajectory:
         """Everything generated so far as a 60 Hz RetargetedTrajectory (class docstring)."""
-        f = self._frames
-        n = len(f)
-        return RetargetedTrajectory(
-            t=np.arange(n) * self._dt, base_poses=np.array([s.base_pose for s in f]),
-            joint_positions=np.array([s.joint_positions for s in f]),
-            joint_velocities=np.array([s.joint_velocities for s in f]),
-            support_foot=np.array([s.support_foot for s in f]), support_vertex=np.array([s.support_vertex for s in f]),
-            contact_points=np.array([s.contact_point for s in f]), orientation_errors=np.zeros((n, 12)),
-            joint_names=self.robot.joint_names, base_method="feasible", source="MANN trajectory generator",
-            metadata={"blending": np.array([s.blending for s in f]), "stopped": np.array([s.stopped for s in f]),
-                      "motion_direction": np.array([m for m, _ in self._inputs]),
-                      "facing_direction": np.array([d for _, d in self._inputs]),
-                      "crouch": np.array([s.crouch for s in f]), "head_positions": np.array([s.head for s in f])})
-
+        return frames_trajectory(self._frames, self._inputs, self.robot.joint_names)

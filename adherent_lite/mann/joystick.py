@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import functools
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,6 +75,19 @@ class DesiredTrajectory:
     velocities: np.ndarray
     facing_angle: float
     stop: bool
+
+
+def plain_pair(value) -> tuple[float, float] | None:
+    """A joystick direction as a pair of floats when it plainly is one ((2,) tuple, list or float
+    array), to recognise a held stick; None otherwise (then it is checked and processed again)."""
+    if type(value) is tuple and len(value) == 2 and type(value[0]) is float and type(value[1]) is float:
+        return value
+    if isinstance(value, np.ndarray):
+        return (float(value[0]), float(value[1])) if value.shape == (2,) and value.dtype.kind == "f" else None
+    if isinstance(value, (tuple, list)) and len(value) == 2 and all(
+            isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)) for v in value):
+        return float(value[0]), float(value[1])
+    return None
 
 
 def check_motion_direction(motion_direction) -> np.ndarray:
