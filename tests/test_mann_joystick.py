@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from adherent_lite.mann import joystick
 from adherent_lite.mann.joystick import (TAU_D, TAU_P, TAU_V, bezier_by_arc_length, bezier_control_points, blend,
                                          blending_weights, desired_trajectory, facing_angle, quadratic_bezier)
 
@@ -116,3 +117,26 @@ def test_arc_length_sampling_equals_the_plain_computation():
         if s[-1] == 0.0:  # a point: the curve's first point, repeated
             plain = np.repeat(dense[:1], len(j), axis=0)
         assert np.array_equal(bezier_by_arc_length(p0, p1, p2, j), plain)
+
+
+def test_stick_readings_invert_the_end_point():
+    """The desired path of each reading ends at the given end point (inside the ellipse), facing the
+    given way; outside the ellipse the reading is scaled onto it; near the origin it is a stop."""
+    axes = (0.4, 0.25, 0.2)
+    ends = np.array([[0.3, 0.05], [-0.1, 0.12], [0.02, -0.15], [0.0, 0.0]])
+    dirs = np.array([[1.0, 0.1], [1.0, 0.0], [2.0, -0.2], [1.0, 0.0]])
+    m, f = joystick.stick_readings(ends, dirs, axes=axes, still=0.0)
+    for k in range(3):
+        u = joystick.desired_trajectory(m[k], f[k], axes=axes)
+        np.testing.assert_allclose(u.positions[-1], ends[k], atol=1e-12)
+        assert u.directions[-1] @ f[k] == pytest.approx(1.0)
+    np.testing.assert_allclose(np.hypot(*f.T), 1.0)
+    assert m[3].tolist() == [0.0, 0.0]
+    m, _ = joystick.stick_readings([[0.8, 0.0], [0.0, 0.5], [0.03, 0.0]], [[1.0, 0.0]] * 3, axes=axes)
+    assert m.tolist() == [[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]    # onto the ellipse; 3 cm < still: a stop
+    with pytest.raises(ValueError, match="end_positions"):
+        joystick.stick_readings([0.1, 0.2], [1.0, 0.0])
+    with pytest.raises(ValueError, match="end_directions"):
+        joystick.stick_readings([[0.1, 0.2]], [[0.0, 0.0]])
+    with pytest.raises(ValueError, match="finite"):
+        joystick.stick_readings([[np.nan, 0.2]], [[1.0, 0.0]])

@@ -229,3 +229,53 @@ def test_transitions_are_the_starts_and_stops_of_the_recording(one_clip_dataset)
     expected = starts[(np.minimum(now, ahead) < 0.05) & (np.maximum(now, ahead) > 0.15)]
     found = loop.transitions(starts)
     assert len(expected) > 0 and np.array_equal(found, expected)
+
+
+def test_joystick_driven_sequences_step_the_generator_with_the_stick_that_asks_for_the_clip(one_clip_dataset):
+    """With joystick=0.5 the first half of the batch is driven by the stick reading of each row
+    (the joystick's path ending where the clip's future ends), the second half by the future itself;
+    the loss equals explicit generators stepped with those readings."""
+    from adherent_lite.mann.features import CURRENT
+    from adherent_lite.mann.generator import TrajectoryGenerator
+    from adherent_lite.mann.joystick import DesiredTrajectory, desired_trajectory, stick_readings
+    from adherent_lite.mann.rollout import ClosedLoop
+
+    ds, traj = one_clip_dataset
+    model = tiny_model()
+    model.set_normalization(*(a.astype(np.float64) for a in (ds.X.mean(0), ds.X.std(0), ds.Y.mean(0), ds.Y.std(0))))
+    loop = ClosedLoop(model, ds, batch_size=2, joystick=0.5)
+    starts = loop.starts(3)
+    rows = np.array([starts[60], starts[60]])[:, None] + np.arange(4)
+    m, f = loop.stick(rows[0])
+    ends = [LAYOUT.points(ds.X[r, LAYOUT.x[b]].astype(float))[-1] for r in rows[0] for b in ("P", "D")]
+    m_expected, f_expected = stick_readings(np.array(ends[0::2]), np.array(ends[1::2]), axes=loop.generators[0].joystick_axes)
+    np.testing.assert_allclose(m, m_expected)
+    np.testing.assert_allclose(f, f_expected)
+    assert np.all(np.hypot(*m.T) > 0.1)  # mid-walk: a real stick reading, not a stop
+    y = (torch.from_numpy(ds.Y) - model.y_mean) / model.y_std
+    with torch.no_grad():
+        loss = loop.loss(model, rows, y, joint_feedback(model))
+    expected = 0.0
+    for by_stick, seq in zip((True, False), rows):
+        gen = TrajectoryGenerator.from_recording(model, traj, int(ds.frame[seq[0]]))
+        pred = None
+        for t in range(1, 4):
+            r = seq[t - 1]
+            if by_stick:
+                (mt,), (ft,) = loop.stick(np.array([r]))
+                u = desired_trajectory(mt, ft, axes=gen.joystick_axes)
+            else:
+                x = ds.X[r].astype(float)
+                u = DesiredTrajectory(*(LAYOUT.points(x[LAYOUT.x[b]])[CURRENT + 1:] for b in ("P", "D", "V")), 0.0, False)
+            xt = gen.prepare(desired=u)
+            if pred is not None:
+                xt[LAYOUT.x["s_prev"]], xt[LAYOUT.x["s_dot_prev"]] = pred[LAYOUT.y["s"]], pred[LAYOUT.y["s_dot"]]
+            pred = model.predict(xt)
+            expected += np.mean(((pred - ds.Y[seq[t]]) / model.y_std.numpy()) ** 2) / 6
+            gen.advance(pred)
+    assert float(loss) == pytest.approx(expected, rel=1e-4)
+    clip_only = ClosedLoop(model, ds, batch_size=2)
+    with torch.no_grad():
+        assert float(clip_only.loss(model, rows, y, joint_feedback(model))) != pytest.approx(float(loss), rel=1e-6)
+    with pytest.raises(ValueError, match="joystick"):
+        ClosedLoop(model, ds, batch_size=2, joystick=1.5)

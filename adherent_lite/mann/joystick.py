@@ -229,6 +229,32 @@ def desired_trajectory(motion_direction, facing_direction, n_points: int = N_FUT
     return DesiredTrajectory(positions, directions, velocities, angle, stop)
 
 
+def stick_readings(end_positions, end_directions, axes=AXES, still: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    """The joystick readings (m, f) whose desired paths end where given futures end: the inverse of
+    step 1's end point for N futures, ``end_positions`` (N, 2) [m] and ``end_directions`` (N, 2)
+    in the local frame (e.g. the last point of a recorded clip's P and D: "the stick a user would
+    hold to ask for this"). m = (x / a, y / a_side), a the forward or backward semi-axis of
+    ``axes``, scaled back onto the ellipse when it falls outside (|m| > 1); a stop (0, 0) where the
+    end point is closer than ``still`` [m]. f is the end direction (its angle is limited by
+    :func:`desired_trajectory`, as for any reading).
+
+    >>> m, f = stick_readings([[0.2, 0.0], [0.0, -0.35], [0.01, 0.0]], [[1.0, 0.0]] * 3)
+    >>> m.tolist()
+    [[0.5, 0.0], [0.0, -1.0], [0.0, 0.0]]
+    """
+    P = as_array(end_positions, ("N", 2), "end_positions")
+    D = as_array(end_directions, P.shape, "end_directions")
+    if np.any(np.hypot(D[:, 0], D[:, 1]) == 0.0):
+        raise ValueError("end_directions must be non-zero vectors")
+    a_forward, a_backward, a_side = check_axes(axes)
+    still = as_positive(still, "still", allow_zero=True)
+    m = np.column_stack([P[:, 0] / np.where(P[:, 0] >= 0, a_forward, a_backward), P[:, 1] / a_side])
+    norm = np.hypot(m[:, 0], m[:, 1])
+    m /= np.maximum(norm, 1.0)[:, None]
+    m[np.hypot(P[:, 0], P[:, 1]) < still] = 0.0
+    return m, D / np.hypot(D[:, 0], D[:, 1])[:, None]
+
+
 def blending_weights(n_points: int, tau: float) -> np.ndarray:
     """t^τ of Eq. (5.4.3) for t equally spaced in [0, 1] (n_points values).
 

@@ -117,9 +117,12 @@ class ClosedLoop:
     :class:`~adherent_lite.mann.generator.TrajectoryGenerator` s restarted from rows of a
     :class:`~adherent_lite.mann.dataset.MannDataset` (its clips' cached trajectories, loaded once),
     each driven by its clip's own future path (and, with the head block, the crouch button where
-    the clip is crouched)."""
+    the clip is crouched). ``joystick``: the fraction of each batch's sequences driven instead by
+    the joystick, held at the reading that asks for the clip's future (:meth:`stick`), as a user
+    would drive it: the network then learns the recorded motion from the joystick's path, whose
+    shape (a Bézier, at constant speed) is not the data's."""
 
-    def __init__(self, model: MANN, dataset, batch_size: int):
+    def __init__(self, model: MANN, dataset, batch_size: int, joystick: float = 0.0):
         from adherent_lite.mann.features import HEAD_LAYOUT, LAYOUT
         from adherent_lite.mann.generator import TrajectoryGenerator
         from adherent_lite.robots import icub
@@ -128,9 +131,11 @@ class ClosedLoop:
         self.layout = HEAD_LAYOUT if model.input_size == HEAD_LAYOUT.input_size else LAYOUT
         robot = icub()
         self.generators = [TrajectoryGenerator(model, robot=robot) for _ in range(as_count(batch_size, "batch_size"))]
+        self.joystick = as_real(joystick, "joystick", low=0.0, high=1.0)
         self._trajectories = {}
         self._crouched = (dataset.crouch > 0.5 if self.layout.head and dataset.crouch is not None
                           else np.zeros(len(dataset.X), bool))  # the crouch button of each row
+        self._sticks = None
 
     def starts(self, steps: int, split: str = "train") -> np.ndarray:
         """Rows k where a closed-loop sequence of ``steps`` frames can start: rows k … k+steps
@@ -157,13 +162,30 @@ class ClosedLoop:
             self._trajectories[clip] = self.dataset.trajectory(self.dataset.clips[clip].name)
         return self._trajectories[clip]
 
-    def _desired(self, row: int):
+    def _desired(self, row: int, gen=None):
+        """The clip's own future of ``row``, or with a generator the joystick's path for :meth:`stick`."""
         from adherent_lite.mann.features import CURRENT
-        from adherent_lite.mann.joystick import DesiredTrajectory
+        from adherent_lite.mann.joystick import DesiredTrajectory, desired_trajectory
 
+        if gen is not None:
+            m, f = self.stick(np.array([row]))
+            return desired_trajectory(m[0], f[0], axes=gen.joystick_axes)
         x = self.dataset.X[row].astype(np.float64)
         P, D, V = (self.layout.points(x[self.layout.x[b]])[CURRENT + 1:] for b in ("P", "D", "V"))
         return DesiredTrajectory(P, D, V, 0.0, False)
+
+    def stick(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The joystick readings (m (N, 2), f (N, 2)) that ask for the recorded future of ``rows``:
+        :func:`~adherent_lite.mann.joystick.stick_readings` of its last point (1 s ahead), with the
+        generators' joystick axes (computed once for the whole dataset)."""
+        from adherent_lite.mann.joystick import stick_readings
+
+        if self._sticks is None:
+            X = self.dataset.X
+            P, D = (self.layout.points(X[:, self.layout.x[b]].astype(np.float64))[:, -1] for b in ("P", "D"))
+            self._sticks = np.hstack(stick_readings(P, D, axes=self.generators[0].joystick_axes))
+        sticks = self._sticks[np.asarray(rows, int)]
+        return sticks[:, :2], sticks[:, 2:]
 
     def loss(self, model: MANN, rows: np.ndarray, y: torch.Tensor, feedback) -> torch.Tensor:
         """Mean z-scored MSE of the closed-loop rollouts from rows[:, 0] (B ≤ batch_size) against the
@@ -177,11 +199,12 @@ class ClosedLoop:
         for gen, row in zip(gens, rows[:, 0]):
             gen.restart(self._trajectory(int(ds.clip[row])), int(ds.frame[row]), ds.X[row])
         crouched = self._crouched
+        by_stick = np.arange(len(gens)) < round(self.joystick * len(gens))
         xc, yc, scale, offset = feedback
         total, pred = 0.0, None
         for t in range(1, rows.shape[1]):
-            inputs = np.array([gen.prepare(desired=self._desired(r), crouch=bool(crouched[r]))
-                               for gen, r in zip(gens, rows[:, t - 1])])
+            inputs = np.array([gen.prepare(desired=self._desired(r, gen if stick else None), crouch=bool(crouched[r]))
+                               for gen, r, stick in zip(gens, rows[:, t - 1], by_stick)])
             xt = model.normalize_x(inputs)
             if pred is not None:
                 xt[:, xc] = pred[:, yc] * scale + offset
@@ -280,6 +303,7 @@ def finetune_rollout(model: MANN, X, Y, starts, steps: int = 30, updates: int = 
             rng.bit_generator.state = ckpt["numpy_rng"]
             torch.set_rng_state(ckpt["torch_rng"])
         settings = {"steps": steps, "closed_loop": closed_loop is not None, "updates": updates, "batch_size": batch_size,
+                    "joystick": closed_loop.joystick if closed_loop is not None else 0.0,
                     "lr": lr, "weight_decay": weight_decay, "seed": seed}
         bar = tqdm(total=updates, initial=done, desc=f"rollout T={steps}", unit="update",
                    disable=None if progress is None else not progress)
@@ -368,12 +392,15 @@ def finetune_mann_main(argv=None) -> int:
     parser.add_argument("--transition-weight", type=int, default=0, metavar="W",
                         help="with --closed-loop: draw the sequences that start at a start or stop (ClosedLoop."
                         "transitions) W + 1 times as often (default 0: uniformly)")
+    parser.add_argument("--joystick", type=float, default=0.0, metavar="FRACTION",
+                        help="with --closed-loop: the fraction of each batch driven by the joystick reading that asks "
+                        "for the clip's future instead of the future itself (ClosedLoop.stick; default 0)")
     parser.add_argument("--resume", action="store_true", help="continue from OUT/rollout_checkpoint.pt")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     model = load_mann(args.model)
     ds = build_dataset(seed=args.data_seed, scale=args.scale, crouching=args.crouching, progress=not args.quiet)
-    loop = ClosedLoop(model, ds, args.batch_size) if args.closed_loop else None
+    loop = ClosedLoop(model, ds, args.batch_size, joystick=args.joystick) if args.closed_loop else None
     starts = {split: loop.starts(args.steps, split) if loop else sequence_starts(ds.clip, ds.frame, ds.test,
                                                                                   args.steps, split)
               for split in ("train", "test")}
