@@ -279,3 +279,34 @@ def test_joystick_driven_sequences_step_the_generator_with_the_stick_that_asks_f
         assert float(clip_only.loss(model, rows, y, joint_feedback(model))) != pytest.approx(float(loss), rel=1e-6)
     with pytest.raises(ValueError, match="joystick"):
         ClosedLoop(model, ds, batch_size=2, joystick=1.5)
+
+
+def test_foot_error_is_the_soles_displacement_to_first_order(one_clip_dataset):
+    """J (ŝ − s) against the forward-kinematics difference of the soles (pinocchio) for a small joint
+    change; the loss term adds foot_weight times it."""
+    from adherent_lite.kinematics import Kinematics
+    from adherent_lite.mann.rollout import ClosedLoop
+    from adherent_lite.robots import icub
+
+    ds, _ = one_clip_dataset
+    model = tiny_model()
+    model.set_normalization(*(a.astype(np.float64) for a in (ds.X.mean(0), ds.X.std(0), ds.Y.mean(0), ds.Y.std(0))))
+    loop = ClosedLoop(model, ds, batch_size=2, foot_weight=2.0)
+    rows = np.array([30, 90])
+    s = ds.Y[rows][:, LAYOUT.y["s"]].astype(np.float64)
+    delta = np.random.default_rng(0).normal(scale=1e-3, size=s.shape)
+    y_hat = ds.Y[rows].astype(np.float64).copy()
+    y_hat[:, LAYOUT.y["s"]] = s + delta
+    pred = (torch.from_numpy(y_hat.astype(np.float32)) - model.y_mean) / model.y_std
+    kin = Kinematics.from_robot(icub())
+    sole = lambda q: np.concatenate([kin.update(np.eye(4), q).frame_pose(f)[:3, 3] for f in ("l_sole", "r_sole")])
+    fd = np.array([sole(a + d) - sole(a) for a, d in zip(s, delta)]) * 100.0  # cm
+    assert float(loop.foot_error(model, pred, rows)) == pytest.approx(np.mean(fd ** 2), rel=2e-2)
+    y = (torch.from_numpy(ds.Y) - model.y_mean) / model.y_std
+    seq = np.array([loop.starts(2)[10]])[:, None] + np.arange(3)
+    plain = ClosedLoop(model, ds, batch_size=1)
+    with torch.no_grad():
+        with_feet = ClosedLoop(model, ds, batch_size=1, foot_weight=2.0).loss(model, seq, y, joint_feedback(model))
+        assert float(with_feet) > float(plain.loss(model, seq, y, joint_feedback(model)))
+    with pytest.raises(ValueError, match="foot_weight"):
+        ClosedLoop(model, ds, batch_size=1, foot_weight=-1.0)

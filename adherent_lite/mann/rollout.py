@@ -120,9 +120,10 @@ class ClosedLoop:
     the clip is crouched). ``joystick``: the fraction of each batch's sequences driven instead by
     the joystick, held at the reading that asks for the clip's future (:meth:`stick`), as a user
     would drive it: the network then learns the recorded motion from the joystick's path, whose
-    shape (a Bézier, at constant speed) is not the data's."""
+    shape (a Bézier, at constant speed) is not the data's. ``foot_weight``: adds that many times
+    the foot-placement error of :meth:`foot_error` to the loss (0: the plain z-scored MSE)."""
 
-    def __init__(self, model: MANN, dataset, batch_size: int, joystick: float = 0.0):
+    def __init__(self, model: MANN, dataset, batch_size: int, joystick: float = 0.0, foot_weight: float = 0.0):
         from adherent_lite.mann.features import HEAD_LAYOUT, LAYOUT
         from adherent_lite.mann.generator import TrajectoryGenerator
         from adherent_lite.robots import icub
@@ -132,6 +133,8 @@ class ClosedLoop:
         robot = icub()
         self.generators = [TrajectoryGenerator(model, robot=robot) for _ in range(as_count(batch_size, "batch_size"))]
         self.joystick = as_real(joystick, "joystick", low=0.0, high=1.0)
+        self.foot_weight = as_real(foot_weight, "foot_weight", low=0.0)
+        self._kinematics = None
         self._trajectories = {}
         self._crouched = (dataset.crouch > 0.5 if self.layout.head and dataset.crouch is not None
                           else np.zeros(len(dataset.X), bool))  # the crouch button of each row
@@ -187,6 +190,33 @@ class ClosedLoop:
         sticks = self._sticks[np.asarray(rows, int)]
         return sticks[:, :2], sticks[:, 2:]
 
+    def foot_jacobians(self, rows: np.ndarray) -> torch.Tensor:
+        """(N, 6, 32): the positions of both soles in the base frame (l_sole then r_sole, x y z)
+        against the joints, at the recorded joint positions of ``rows`` (base fixed)."""
+        from adherent_lite.kinematics import Kinematics
+
+        if self._kinematics is None:
+            self._kinematics = Kinematics.from_robot(self.generators[0].robot)
+        kin, H = self._kinematics, np.eye(4)
+        s = self.dataset.Y[np.asarray(rows, int)][:, self.layout.y["s"]].astype(np.float64)
+        J = np.empty((len(s), 6, s.shape[1]))
+        for k, sk in enumerate(s):
+            kin.update(H, sk)
+            J[k, :3], J[k, 3:] = (kin.jacobian(f)[:3, 6:] for f in ("l_sole", "r_sole"))
+        return torch.from_numpy(J.astype(np.float32))
+
+    def foot_error(self, model: MANN, pred: torch.Tensor, rows: np.ndarray) -> torch.Tensor:
+        """Mean squared foot-placement error [cm²] of z-scored predictions ``pred`` (N, m) against
+        the recording at ``rows``: J (ŝ − s), the soles' displacement in the base frame to first
+        order (:meth:`foot_jacobians`), averaged over both soles and x, y, z. The kinematically
+        feasible base moves with the stance sole, so this is what the generated base path feels
+        of a joint error; the plain MSE weighs every output alike."""
+        cols = torch.arange(model.output_size)[self.layout.y["s"]]
+        s_hat = pred[:, cols] * model.y_std[cols] + model.y_mean[cols]
+        s = torch.from_numpy(self.dataset.Y[np.asarray(rows, int)][:, self.layout.y["s"]].astype(np.float32))
+        e = torch.einsum("nij,nj->ni", self.foot_jacobians(rows), s_hat - s) * 100.0
+        return torch.mean(e ** 2)
+
     def loss(self, model: MANN, rows: np.ndarray, y: torch.Tensor, feedback) -> torch.Tensor:
         """Mean z-scored MSE of the closed-loop rollouts from rows[:, 0] (B ≤ batch_size) against the
         recorded outputs y[rows[:, 1:]]: step t's input is the generator's own (its generated past,
@@ -210,6 +240,8 @@ class ClosedLoop:
                 xt[:, xc] = pred[:, yc] * scale + offset
             pred = model(xt)
             total = total + torch.mean((pred - y[rows[:, t]]) ** 2)
+            if self.foot_weight > 0:
+                total = total + self.foot_weight * self.foot_error(model, pred, rows[:, t])
             outputs = (pred.detach() * model.y_std + model.y_mean).double().numpy()
             for gen, out in zip(gens, outputs):
                 gen.advance(out)
@@ -304,6 +336,7 @@ def finetune_rollout(model: MANN, X, Y, starts, steps: int = 30, updates: int = 
             torch.set_rng_state(ckpt["torch_rng"])
         settings = {"steps": steps, "closed_loop": closed_loop is not None, "updates": updates, "batch_size": batch_size,
                     "joystick": closed_loop.joystick if closed_loop is not None else 0.0,
+                    "foot_weight": closed_loop.foot_weight if closed_loop is not None else 0.0,
                     "lr": lr, "weight_decay": weight_decay, "seed": seed}
         bar = tqdm(total=updates, initial=done, desc=f"rollout T={steps}", unit="update",
                    disable=None if progress is None else not progress)
@@ -395,12 +428,15 @@ def finetune_mann_main(argv=None) -> int:
     parser.add_argument("--joystick", type=float, default=0.0, metavar="FRACTION",
                         help="with --closed-loop: the fraction of each batch driven by the joystick reading that asks "
                         "for the clip's future instead of the future itself (ClosedLoop.stick; default 0)")
+    parser.add_argument("--foot-weight", type=float, default=0.0, metavar="W",
+                        help="with --closed-loop: add W times the foot-placement error [cm^2] (ClosedLoop.foot_error)")
     parser.add_argument("--resume", action="store_true", help="continue from OUT/rollout_checkpoint.pt")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     model = load_mann(args.model)
     ds = build_dataset(seed=args.data_seed, scale=args.scale, crouching=args.crouching, progress=not args.quiet)
-    loop = ClosedLoop(model, ds, args.batch_size, joystick=args.joystick) if args.closed_loop else None
+    loop = (ClosedLoop(model, ds, args.batch_size, joystick=args.joystick, foot_weight=args.foot_weight)
+            if args.closed_loop else None)
     starts = {split: loop.starts(args.steps, split) if loop else sequence_starts(ds.clip, ds.frame, ds.test,
                                                                                   args.steps, split)
               for split in ("train", "test")}
