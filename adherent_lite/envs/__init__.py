@@ -48,6 +48,8 @@ _EXPORTS = {
     "save_push_policy": "policies", "export_ppo": "policies", "load_push_policy": "policies",
     "as_policy": "evaluation", "record_episode": "recording", "EpisodeRecording": "recording",
     "train_push_recovery": "training", "export_checkpoint": "training", "Curriculum": "curriculum",
+    "dcm_excursion": "capture", "DcmExcursion": "capture", "lip_dcm_jump": "capture",
+    "polygon_signed_distance": "capture",
 }
 
 __all__ = ["ENV_ID", *_EXPORTS]

@@ -55,14 +55,14 @@ def _values(x, name: str, positive: bool = False) -> np.ndarray:
     return arr
 
 
-def _protocol_env(friction, joint_noise_deg, episode_length, env_kwargs) -> PushRecoveryEnv:
+def protocol_env(friction, joint_noise_deg, episode_length, env_kwargs) -> PushRecoveryEnv:
     """The deterministic environment of the §4.3.3 protocols: no randomization, no random pushes."""
     return PushRecoveryEnv(**{**dict(randomize=False, pushes=False, friction=float(friction), delay=0.0,
                                      joint_position_std=float(np.deg2rad(joint_noise_deg)), joint_velocity_std=0.0,
                                      episode_length=float(episode_length)), **(env_kwargs or {})})
 
 
-def _trial_seeds(seed, trials: int) -> list[int]:
+def trial_seeds(seed, trials: int) -> list[int]:
     """One reset seed per trial: independent child streams of ``seed`` (int or Generator)."""
     if seed is None:
         raise TypeError("seed must be an int or a numpy.random.Generator; got NoneType (evaluations are seeded)")
@@ -132,8 +132,8 @@ def evaluate_planar_pushes(policy, magnitudes=tuple(range(50, 701, 25)), directi
     if not (np.isfinite(push_time) and np.isfinite(check_time) and 0 <= push_time < check_time):
         raise ValueError(f"need 0 <= push_time < check_time; got {push_time}, {check_time}")
     angles = 2.0 * np.pi * np.arange(directions) / directions
-    env = _protocol_env(friction, joint_noise_deg, check_time, env_kwargs)
-    seeds = _trial_seeds(seed, trials)
+    env = protocol_env(friction, joint_noise_deg, check_time, env_kwargs)
+    seeds = trial_seeds(seed, trials)
     success = np.zeros((len(mags), directions, trials), bool)
     fall_times = np.full(success.shape, np.nan)
     try:
@@ -187,7 +187,7 @@ def evaluate_standing(policy, episodes: int = 20, episode_length: float = 150.0,
     fall_times = np.full(episodes, np.nan)
     try:
         with _progress(episodes, "standing", progress) as bar:
-            for k, s in enumerate(_trial_seeds(seed, episodes)):
+            for k, s in enumerate(trial_seeds(seed, episodes)):
                 out = run_episode(env, policy, seed=s)
                 success[k] = not out["fell"]
                 if out["fell"]:
@@ -245,8 +245,8 @@ def evaluate_random_pushes(policy, magnitudes=(100, 150, 200, 250, 300), duratio
     link_name = PUSH_LINKS.get(link, link)
     if mean_interval < durs.max():
         raise ValueError(f"mean_interval ({mean_interval}) must be >= the longest duration ({durs.max()})")
-    env = _protocol_env(1.0, joint_noise_deg, episode_length, {"push_link": link_name, **(env_kwargs or {})})
-    seeds = _trial_seeds(seed, trials)
+    env = protocol_env(1.0, joint_noise_deg, episode_length, {"push_link": link_name, **(env_kwargs or {})})
+    seeds = trial_seeds(seed, trials)
     shape = (len(mags), len(durs), trials)
     consecutive, applied, survived = np.zeros(shape, int), np.zeros(shape, int), np.zeros(shape, bool)
     try:
@@ -321,8 +321,8 @@ def evaluate_thrown_sphere(policy, directions: int = 8, mass: float = 4.0, speed
     if not 0 <= throw_time < check_time:
         raise ValueError(f"need 0 <= throw_time < check_time; got {throw_time}, {check_time}")
     angles = 2.0 * np.pi * np.arange(directions) / directions
-    env = _protocol_env(friction, joint_noise_deg, check_time, env_kwargs)
-    seeds = _trial_seeds(seed, trials)
+    env = protocol_env(friction, joint_noise_deg, check_time, env_kwargs)
+    seeds = trial_seeds(seed, trials)
     success = np.zeros((directions, trials), bool)
     fall_times = np.full(success.shape, np.nan)
     hit = np.zeros(success.shape, bool)
