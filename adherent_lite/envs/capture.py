@@ -1,8 +1,8 @@
 """Why a 200 N push needs a step: the capture point (DCM) after a push, against the feet (ours).
 
 Taught in book/06_push_recovery.ipynb, next to the Fig. 4.5 success maps. A push of impulse J
-on a robot of mass m changes its CoM velocity by about J/m; in the LIP (thesis §1.3, Eq. 1.3.12) the
-divergent component of motion ξ = x + ẋ/ω jumps by J/(mω), ω = √(g/z). While ξ stays inside the
+on a robot of mass m changes its CoM velocity by about J/m; in the LIP (thesis §1.3.1, Eq. 1.3.12)
+the divergent component of motion ξ = x + ẋ/ω (Eq. 1.3.16, b = 1/ω) jumps by J/(mω), ω = √(g/z). While ξ stays inside the
 support polygon, moving the ZMP inside the feet (the ankle strategy) can bring the robot to rest;
 once ξ leaves it, only a change of angular momentum (hip strategy) or a new support (a step) can.
 The thesis' training push, 200 N for 0.2 s on the 33 kg iCub, is a 1.21 m/s velocity change:
