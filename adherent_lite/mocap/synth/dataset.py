@@ -40,10 +40,11 @@ def generate_clip(kind: str = "mixed", duration: float = 20.0, seed: int = 0, cr
     return synthesize(commands, rng, height=height, kind=kind, crouched=crouched, seed=seed)
 
 
-VERSION = 2
+VERSION = 3
 """Version of the clips a seed makes: raised whenever a change to the generator changes them (2:
 longer stops, so that the MANN sees standing still, and the hips further back in a crouch, so that
-iCub's ankles stay off their limit more often). Caches built from the clips (the synthetic
+iCub's ankles stay off their limit more often; 3: the hips further back still in a crouch, the
+upright clips unchanged). Caches built from the clips (the synthetic
 BVH directory, the retargeted trajectories and the MANN feature files) carry it in their names, so
 that a new version never reads an old cache."""
 

@@ -63,14 +63,19 @@ ROLL_SIGMA = 0.04
 """Light smoothing of the pelvis roll (and of the thorax's compensation of it)."""
 PELVIS_PITCH = (0.03, 0.20)
 """Forward pelvis tilt upright, and its increase at full crouch (chosen by eye)."""
-CROUCH_HIPS_BACK = 0.30
+CROUCH_HIPS_BACK = 0.50
 """How far the pelvis sits back behind the support point at full crouch, m at scale 1: people crouch
 by folding at the hips with the hips behind the feet and the trunk leaning forward over them, so
 the thighs tilt more than the shanks (whose forward tilt the ankle's dorsiflexion limits). Chosen
 with :data:`CROUCH_DROP` and :data:`THORAX_LEAN` to match the retargeted head of thesis Table 6.4
-(numbers at :data:`CROUCH_DROP`) with iCub's ankle off its −35° pitch limit in most crouched
-frames: on a 30 s crouched forward clip, seed 0, retargeted onto iCub v2.7, the ankle sits at the
-limit in 26 % of the crouched frames (59 % with the first choice, 0.15 m back and 0.26 m drop)."""
+(numbers at :data:`CROUCH_DROP`) with iCub's ankle off its −35° pitch limit: on 30 s crouched
+clips, seed 0, retargeted onto iCub v2.7, the ankle sits within 1° of the limit in 7 % of the
+crouched frames walking forward and 0 % backward or sideways (version 3, with the 0.21 m
+:data:`CROUCH_DROP`). Version 2 (0.30 m back, 0.22 m drop): 27 % forward and 14 % backward; the
+first choice (0.15 m back, 0.26 m drop): 59 % forward. A stance ankle at its limit cannot keep the
+sole flat (in the version-2 crouched forward clip the stance sole tilted 7° at the 95th
+percentile, 0° sideways), and the chapter-10 MANN trained on such data walked crouched sideways
+and backward but not forward."""
 
 # --- pelvis height -----------------------------------------------------------------------------------
 KNEE_SOFTENING = (0.002, 0.006)
@@ -79,15 +84,17 @@ near full extension the knee angle is very sensitive to height (2 mm of drop ben
 millimetres keep the stance knee softly bent as in people (measured: 9° at the 2nd percentile of the
 knee angle, 74° at its peak in swing; people flex about 5–20° in stance and 60° in swing, Perry &
 Burnfield, "Gait Analysis", 2010)."""
-CROUCH_DROP = 0.22
-"""Pelvis drop at full crouch, m at scale 1 (24 % of the 0.92 m standing pelvis height: a deep
+CROUCH_DROP = 0.21
+"""Pelvis drop at full crouch, m at scale 1 (23 % of the 0.92 m standing pelvis height: a deep
 crouched walk, not a squat). Chosen with :data:`CROUCH_HIPS_BACK` and the crouch share of
 :data:`THORAX_LEAN` so that, retargeted onto iCub v2.7, the head of crouched walking is as much
 lower and further forward than upright as in thesis Table 6.4 (0.150 m and 0.115 m). Measured on a
 30 s crouched forward clip, seed 0, crouch level 0.78 on average (:func:`adherent_lite.mann.head.head_statistics`
-over its walking frames): 0.160 m lower and 0.119 m forward (first tuning, 0.26 m drop and 0.15 m
-back: 0.150 m and 0.117 m; before it, drop 0.14, no hips back, crouch lean 0.40, pelvis tilt 0.25:
-0.058 m and 0.024 m). On the robot part of the drop is lost to the ankle pitch limit (−35°)."""
+over its walking frames): 0.168 m lower and 0.119 m forward (version 2, 0.22 m drop and 0.30 m
+back: 0.160 m and 0.119 m, with the ankle at its limit more often; first tuning, 0.26 m drop and
+0.15 m back: 0.150 m and 0.117 m; before it, drop 0.14, no hips back, crouch lean 0.40, pelvis
+tilt 0.25: 0.058 m and 0.024 m). With the hips further back the same drop lowers the head more:
+less of it is lost to the ankle pitch limit (−35°)."""
 LEG_REACH = 0.997
 """Fraction of the full leg length (thigh + shank) the hip may be from the ankle: keeps the knee just
 off full extension, where the two-link IK is singular (no frame of the tests' clips is clipped)."""
