@@ -170,7 +170,7 @@ def test_closed_loop_steps_are_the_generator_driven_by_the_clip(one_clip_dataset
     from adherent_lite.mann.features import CURRENT
     from adherent_lite.mann.generator import TrajectoryGenerator
     from adherent_lite.mann.joystick import DesiredTrajectory
-    from adherent_lite.mann.rollout import ClosedLoop
+    from adherent_lite.mann.closed_loop import ClosedLoop
 
     ds, traj = one_clip_dataset
     model = tiny_model()
@@ -203,7 +203,7 @@ def test_closed_loop_steps_are_the_generator_driven_by_the_clip(one_clip_dataset
 
 
 def test_closed_loop_finetuning_runs_and_lowers_its_loss(one_clip_dataset):
-    from adherent_lite.mann.rollout import ClosedLoop
+    from adherent_lite.mann.closed_loop import ClosedLoop
 
     ds, _ = one_clip_dataset
     model = tiny_model()
@@ -219,7 +219,7 @@ def test_closed_loop_finetuning_runs_and_lowers_its_loss(one_clip_dataset):
 def test_transitions_are_the_starts_and_stops_of_the_recording(one_clip_dataset):
     """Against the clip's own base speeds (central differences of its ground positions), now and
     60 frames ahead."""
-    from adherent_lite.mann.rollout import ClosedLoop
+    from adherent_lite.mann.closed_loop import ClosedLoop
 
     ds, traj = one_clip_dataset
     loop = ClosedLoop(tiny_model(), ds, batch_size=1)
@@ -238,7 +238,7 @@ def test_joystick_driven_sequences_step_the_generator_with_the_stick_that_asks_f
     from adherent_lite.mann.features import CURRENT
     from adherent_lite.mann.generator import TrajectoryGenerator
     from adherent_lite.mann.joystick import DesiredTrajectory, desired_trajectory, stick_readings
-    from adherent_lite.mann.rollout import ClosedLoop
+    from adherent_lite.mann.closed_loop import ClosedLoop
 
     ds, traj = one_clip_dataset
     model = tiny_model()
@@ -285,7 +285,7 @@ def test_foot_error_is_the_soles_displacement_to_first_order(one_clip_dataset):
     """J (ŝ − s) against the forward-kinematics difference of the soles (pinocchio) for a small joint
     change; the loss term adds foot_weight times it."""
     from adherent_lite.kinematics import Kinematics
-    from adherent_lite.mann.rollout import ClosedLoop
+    from adherent_lite.mann.closed_loop import ClosedLoop
     from adherent_lite.robots import icub
 
     ds, _ = one_clip_dataset

@@ -15,15 +15,8 @@ in one of two ways:
 * **Open loop** (:func:`rollout_loss`, rows :func:`sequence_starts`): the first input is the
   recorded x_k; in each later input only the joint state is replaced by the network's previous
   prediction; the past and future path stay recorded. ``steps=1`` is the one-step loss (tested).
-* **Closed loop** (:class:`ClosedLoop`): B :class:`~adherent_lite.mann.generator.TrajectoryGenerator` s
-  are restarted at the sequences' first frames (:meth:`~adherent_lite.mann.generator.TrajectoryGenerator.restart`)
-  and each step's input is the one the generator builds (:meth:`~adherent_lite.mann.generator.TrajectoryGenerator.prepare`):
-  its own generated past path, the clip's own future path as the user's u, blended with the
-  network's previous prediction by Eq. (5.4.3), its joint state; the network's output then
-  advances the generator (:meth:`~adherent_lite.mann.generator.TrajectoryGenerator.advance`: joint
-  limits, yaw, feasible base of Eq. 5.3.1). The gradient flows through the joint state, as in
-  the open loop; the generated path is data (the feasible base is not differentiable). The
-  training inputs are then what the network meets in use.
+* **Closed loop** (:class:`~adherent_lite.mann.closed_loop.ClosedLoop`, its own module): the
+  generator builds each input, with its own past path, as in use.
 
 Measured (:mod:`adherent_lite.mann.stopping`, "Why the one-step model did not stop"): the open loop
 made the generator worse (chattering steps); the closed loop made it stop.
@@ -45,6 +38,7 @@ import numpy as np
 import torch
 
 from adherent_lite.checks import as_count, as_finite_array, as_real, as_rng, int_seed
+from adherent_lite.mann.closed_loop import ClosedLoop
 from adherent_lite.mann.model import MANN
 
 CHECKPOINT = "rollout_checkpoint.pt"
@@ -110,142 +104,6 @@ def rollout_loss(model: MANN, x: torch.Tensor, y: torch.Tensor, feedback=None) -
         pred = model(xt)
         total = total + torch.mean((pred - y[:, t]) ** 2)
     return total / x.shape[1]
-
-
-class ClosedLoop:
-    """Rollouts with the generator in the loop (module docstring, "Closed loop"): ``batch_size``
-    :class:`~adherent_lite.mann.generator.TrajectoryGenerator` s restarted from rows of a
-    :class:`~adherent_lite.mann.dataset.MannDataset` (its clips' cached trajectories, loaded once),
-    each driven by its clip's own future path (and, with the head block, the crouch button where
-    the clip is crouched). ``joystick``: the fraction of each batch's sequences driven instead by
-    the joystick, held at the reading that asks for the clip's future (:meth:`stick`), as a user
-    would drive it: the network then learns the recorded motion from the joystick's path, whose
-    shape (a Bézier, at constant speed) is not the data's. ``foot_weight``: adds that many times
-    the foot-placement error of :meth:`foot_error` to the loss (0: the plain z-scored MSE)."""
-
-    def __init__(self, model: MANN, dataset, batch_size: int, joystick: float = 0.0, foot_weight: float = 0.0):
-        from adherent_lite.mann.features import HEAD_LAYOUT, LAYOUT
-        from adherent_lite.mann.generator import TrajectoryGenerator
-        from adherent_lite.robots import icub
-
-        self.dataset = dataset
-        self.layout = HEAD_LAYOUT if model.input_size == HEAD_LAYOUT.input_size else LAYOUT
-        robot = icub()
-        self.generators = [TrajectoryGenerator(model, robot=robot) for _ in range(as_count(batch_size, "batch_size"))]
-        self.joystick = as_real(joystick, "joystick", low=0.0, high=1.0)
-        self.foot_weight = as_real(foot_weight, "foot_weight", low=0.0)
-        self._kinematics = None
-        self._trajectories = {}
-        self._crouched = (dataset.crouch > 0.5 if self.layout.head and dataset.crouch is not None
-                          else np.zeros(len(dataset.X), bool))  # the crouch button of each row
-        self._sticks = None
-
-    def starts(self, steps: int, split: str = "train") -> np.ndarray:
-        """Rows k where a closed-loop sequence of ``steps`` frames can start: rows k … k+steps
-        consecutive, the frame of row k with the 51 recorded frames before it that a restart needs."""
-        ds = self.dataset
-        k = sequence_starts(ds.clip, ds.frame, ds.test, as_count(steps, "steps") + 1, split)
-        return k[ds.frame[k] >= 51]
-
-    def transitions(self, starts: np.ndarray, still: float = 0.05, moving: float = 0.15) -> np.ndarray:
-        """The ``starts`` whose row is a start or a stop in the making: of the recorded ground speeds
-        now and at the window's last point (1 s ahead), one is below ``still`` and the other above
-        ``moving`` [m/s]. Repeating them in the rows drawn (``finetune-mann --transition-weight``)
-        shows the network more of the rare moments when the joystick starts or stops the gait."""
-        from adherent_lite.mann.features import CURRENT
-
-        starts = np.asarray(starts, int)
-        V = self.layout.points(self.dataset.X[starts, self.layout.x["V"]].astype(np.float64))
-        now, ahead = np.hypot(V[:, CURRENT, 0], V[:, CURRENT, 1]), np.hypot(V[:, -1, 0], V[:, -1, 1])
-        slow, fast = np.minimum(now, ahead), np.maximum(now, ahead)
-        return starts[(slow < as_real(still, "still", low=0.0)) & (fast > as_real(moving, "moving", low=0.0))]
-
-    def _trajectory(self, clip: int):
-        if clip not in self._trajectories:
-            self._trajectories[clip] = self.dataset.trajectory(self.dataset.clips[clip].name)
-        return self._trajectories[clip]
-
-    def _desired(self, row: int, gen=None):
-        """The clip's own future of ``row``, or with a generator the joystick's path for :meth:`stick`."""
-        from adherent_lite.mann.features import CURRENT
-        from adherent_lite.mann.joystick import DesiredTrajectory, desired_trajectory
-
-        if gen is not None:
-            m, f = self.stick(np.array([row]))
-            return desired_trajectory(m[0], f[0], axes=gen.joystick_axes)
-        x = self.dataset.X[row].astype(np.float64)
-        P, D, V = (self.layout.points(x[self.layout.x[b]])[CURRENT + 1:] for b in ("P", "D", "V"))
-        return DesiredTrajectory(P, D, V, 0.0, False)
-
-    def stick(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The joystick readings (m (N, 2), f (N, 2)) that ask for the recorded future of ``rows``:
-        :func:`~adherent_lite.mann.joystick.stick_readings` of its last point (1 s ahead), with the
-        generators' joystick axes (computed once for the whole dataset)."""
-        from adherent_lite.mann.joystick import stick_readings
-
-        if self._sticks is None:
-            X = self.dataset.X
-            P, D = (self.layout.points(X[:, self.layout.x[b]].astype(np.float64))[:, -1] for b in ("P", "D"))
-            self._sticks = np.hstack(stick_readings(P, D, axes=self.generators[0].joystick_axes))
-        sticks = self._sticks[np.asarray(rows, int)]
-        return sticks[:, :2], sticks[:, 2:]
-
-    def foot_jacobians(self, rows: np.ndarray) -> torch.Tensor:
-        """(N, 6, 32): the positions of both soles in the base frame (l_sole then r_sole, x y z)
-        against the joints, at the recorded joint positions of ``rows`` (base fixed)."""
-        from adherent_lite.kinematics import Kinematics
-
-        if self._kinematics is None:
-            self._kinematics = Kinematics.from_robot(self.generators[0].robot)
-        kin, H = self._kinematics, np.eye(4)
-        s = self.dataset.Y[np.asarray(rows, int)][:, self.layout.y["s"]].astype(np.float64)
-        J = np.empty((len(s), 6, s.shape[1]))
-        for k, sk in enumerate(s):
-            kin.update(H, sk)
-            J[k, :3], J[k, 3:] = (kin.jacobian(f)[:3, 6:] for f in ("l_sole", "r_sole"))
-        return torch.from_numpy(J.astype(np.float32))
-
-    def foot_error(self, model: MANN, pred: torch.Tensor, rows: np.ndarray) -> torch.Tensor:
-        """Mean squared foot-placement error [cm²] of z-scored predictions ``pred`` (N, m) against
-        the recording at ``rows``: J (ŝ − s), the soles' displacement in the base frame to first
-        order (:meth:`foot_jacobians`), averaged over both soles and x, y, z. The kinematically
-        feasible base moves with the stance sole, so this is what the generated base path feels
-        of a joint error; the plain MSE weighs every output alike."""
-        cols = torch.arange(model.output_size)[self.layout.y["s"]]
-        s_hat = pred[:, cols] * model.y_std[cols] + model.y_mean[cols]
-        s = torch.from_numpy(self.dataset.Y[np.asarray(rows, int)][:, self.layout.y["s"]].astype(np.float32))
-        e = torch.einsum("nij,nj->ni", self.foot_jacobians(rows), s_hat - s) * 100.0
-        return torch.mean(e ** 2)
-
-    def loss(self, model: MANN, rows: np.ndarray, y: torch.Tensor, feedback) -> torch.Tensor:
-        """Mean z-scored MSE of the closed-loop rollouts from rows[:, 0] (B ≤ batch_size) against the
-        recorded outputs y[rows[:, 1:]]: step t's input is the generator's own (its generated past,
-        the clip's future of row t−1 blended with its previous prediction, its joint state, which
-        carries the gradient back to the previous prediction as in :func:`rollout_loss`)."""
-        ds = self.dataset
-        if rows.ndim != 2 or rows.shape[1] < 2 or rows.shape[0] > len(self.generators):
-            raise ValueError(f"rows must be (B <= {len(self.generators)}, T + 1 >= 2); got {rows.shape}")
-        gens = self.generators[:rows.shape[0]]
-        for gen, row in zip(gens, rows[:, 0]):
-            gen.restart(self._trajectory(int(ds.clip[row])), int(ds.frame[row]), ds.X[row])
-        crouched = self._crouched
-        by_stick = np.arange(len(gens)) < round(self.joystick * len(gens))
-        xc, yc, scale, offset = feedback
-        total, pred = 0.0, None
-        for t in range(1, rows.shape[1]):
-            inputs = np.array([gen.prepare(desired=self._desired(r, gen if stick else None), crouch=bool(crouched[r]))
-                               for gen, r, stick in zip(gens, rows[:, t - 1], by_stick)])
-            xt = model.normalize_x(inputs)
-            if pred is not None:
-                xt[:, xc] = pred[:, yc] * scale + offset
-            pred = model(xt)
-            total = total + torch.mean((pred - y[rows[:, t]]) ** 2)
-            if self.foot_weight > 0:
-                total = total + self.foot_weight * self.foot_error(model, pred, rows[:, t])
-            outputs = (pred.detach() * model.y_std + model.y_mean).double().numpy()
-            for gen, out in zip(gens, outputs):
-                gen.advance(out)
-        return total / (rows.shape[1] - 1)
 
 
 @dataclass
