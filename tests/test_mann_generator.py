@@ -326,7 +326,7 @@ def test_sample_predictor_equals_predict_to_float32_rounding():
             assert y.dtype == theta.dtype == np.float64 and y_z.dtype == np.float32
             z_ref = (y_ref - model.y_mean.numpy()) / model.y_std.numpy()  # compared where all outputs weigh alike
             assert np.abs(y_z - z_ref).max() <= 1e-5 * (1 + np.abs(z_ref).max())
-            assert np.allclose(theta, theta_ref, rtol=0, atol=1e-6)
+            assert np.allclose(theta, theta_ref, rtol=0, atol=5e-6)  # softmax of float32 logits (|logit| up to ~20 here)
             assert np.array_equal(y_z * model.y_std.numpy() + model.y_mean.numpy(), y.astype(np.float32))
     with pytest.raises(TypeError, match="model must be a MANN"):
         SamplePredictor(torch.nn.Linear(3, 3))

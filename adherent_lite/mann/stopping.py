@@ -59,7 +59,7 @@ cites). The one-step model here is the upright model trained as the thesis train
   fine-tuning** (:mod:`adherent_lite.mann.rollout`: the joint state fed back, the path recorded;
   800 updates): better with the recorded path (0.14–0.24 rad/s) and worse in the generator
   (58–98 chattering footsteps in 6 s, 1.5–5.6 m of drift).
-* **Closed-loop rollout fine-tuning** (:mod:`adherent_lite.mann.rollout`: the generator in the
+* **Closed-loop rollout fine-tuning** (:mod:`adherent_lite.mann.closed_loop`: the generator in the
   loop, its own past path and blended future, 0.5 s sequences) made it stop: after 600 updates
   through the generator (lr 1e-4) the same four recorded stops end at 0.15–0.44 rad/s and the
   base at 0.01–0.03 m/s, and :func:`stop_test` drifts 0.06–0.18 m with 2–5 steps after the
@@ -68,7 +68,9 @@ cites). The one-step model here is the upright model trained as the thesis train
   2e-5, the last with 1 s sequences (T = 60), each picked among its checkpoints (every 100
   updates) by :func:`stop_test` and the chapter-9 walks (``data/README.md``). The 1 s sequences
   made the stop complete: after forward and backward walking the base is at rest (2 cm/s rule)
-  3.4–3.5 s after the release, 2 steps, 0.12–0.15 m of drift.
+  3.4–3.5 s after the release, 2 steps, 0.12–0.15 m of drift. A fifth stage adds the soles'
+  placement error to the loss (:mod:`adherent_lite.mann.closed_loop`, for the side-stepping):
+  standing from rest it no longer moves, and after walking it drifts 0.08–0.17 m with 2–3 steps.
 """
 
 from __future__ import annotations
