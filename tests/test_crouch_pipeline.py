@@ -138,6 +138,35 @@ def test_a_crouching_script_needs_the_mann_source():
         simulate_walking(script, duration=2.0, footsteps="nominal")
 
 
+def test_the_com_height_reference_follows_a_share_of_the_generated_crouch(monkeypatch):
+    """simulate_walking hands the controller crouch_height times the source's smoothed CoM height
+    change (captured at the controller's construction); a share outside [0, 1] is refused."""
+    import adherent_lite.walking.simulate as simulate
+    from adherent_lite.walking import JoystickScript, simulate_walking
+
+    captured = []
+
+    class Stop(Exception):
+        pass
+
+    def fake_controller(*args, height_offset=None, **kwargs):
+        captured.append(height_offset)
+        raise Stop
+
+    monkeypatch.setattr(simulate, "WalkingController", fake_controller)
+    script = JoystickScript([(0.0, (0, 0), (1, 0), False), (1.0, (1, 0), (1, 0), True)])
+    for share in (1.0, 0.5, 0.0):
+        with pytest.raises(Stop):
+            simulate_walking(script, duration=4.0, crouch_height=share)
+    full, half, none = captured
+    assert full.min() < -0.03                       # the generated crouch lowers the CoM by centimetres
+    np.testing.assert_allclose(half, 0.5 * full)
+    assert not np.any(none)
+    assert simulate.CROUCH_HEIGHT_SHARE == 0.5
+    with pytest.raises(ValueError, match="crouch_height"):
+        simulate_walking(script, duration=4.0, crouch_height=1.5)
+
+
 def test_settled_and_walking_frames():
     from adherent_lite.walking.crouching import settled, walking_frames
 

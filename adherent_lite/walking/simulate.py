@@ -23,7 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from adherent_lite.checks import as_choice, as_positive, as_rng
+from adherent_lite.checks import as_choice, as_positive, as_real, as_rng
 from adherent_lite.control.footsteps import Footstep, contact_schedule
 from adherent_lite.control.wholebody_qp import QPInfeasibleError
 from adherent_lite.walking.controller import SOLE_FRAMES, Gains, WalkingController
@@ -37,6 +37,12 @@ MIN_HEIGHT_RATIO, MIN_COVERED = 0.6, 0.7
 CROUCH_SMOOTHING = 1.0
 """Window [s] of the moving average of the source's CoM height change that a crouching source adds
 to the CoM height reference (:func:`simulate_walking`)."""
+CROUCH_HEIGHT_SHARE = 0.5
+"""Share of that change the CoM height reference follows (``crouch_height``; the thesis: 0, a
+constant height). Measured with the chapter-10 model, crouched forward walking (button at 3 s, 26 s):
+following all of it (its crouch lowers the head 19.5 cm, deeper than the data's 16.8 cm) the QP
+became infeasible at 4.6 s, in the descent; half of it walked 13 crouched steps with the controlled
+head 21 cm lower than upright; none of it walked too, but the head only 4.6 cm lower (leaning)."""
 
 __all__ = ["WalkingResult", "WalkingSource", "simulate_walking", "walking_source", "walking_success",
            "FOOTSTEP_SOURCES"]
@@ -202,15 +208,17 @@ def _smoothed(x: np.ndarray, window: int) -> np.ndarray:
 
 
 def simulate_walking(script_or_trajectory, duration=12.0, speed_scale=0.5, step_scale=0.6, postural="mann", seed=0, *,
-                     solver="daqp", gains: Gains = Gains(), sim=None, footsteps: str = "auto") -> WalkingResult:
+                     solver="daqp", gains: Gains = Gains(), sim=None, footsteps: str = "auto",
+                     crouch_height: float = CROUCH_HEIGHT_SHARE) -> WalkingResult:
     """Walk the simulated iCub along a joystick script or a trajectory for ``duration`` seconds.
 
     The defaults are ADHERENT as the book runs it: a joystick script goes through the shipped MANN
     (chapter 8), whose support-foot changes give the footsteps and whose torso and arm joints give
     the postural; a script that presses the crouch button (4th field) goes through the crouching
     MANN (chapter 10): the torso task is off while it is pressed and the CoM height reference
-    follows the generated CoM height (the :data:`CROUCH_SMOOTHING` moving average of its change;
-    ours: with a constant CoM height the robot could only lean, not lower itself). ``speed_scale`` c_v and ``step_scale`` c_f in (0, 1] (§6.4.3); ``postural`` "mann" (the source's
+    follows ``crouch_height`` (:data:`CROUCH_HEIGHT_SHARE`) of the generated CoM height change (its
+    :data:`CROUCH_SMOOTHING` moving average; ours: with a constant CoM height the robot could only
+    lean, not lower itself). ``speed_scale`` c_v and ``step_scale`` c_f in (0, 1] (§6.4.3); ``postural`` "mann" (the source's
     torso and arm joints, interpolated, blended in from the standing posture during the initial
     double support; the legs keep the standing posture: measured on a retargeted synthetic forward
     walk, the source's straighter human knees and hip rolls as leg postural tipped the robot over
@@ -225,6 +233,7 @@ def simulate_walking(script_or_trajectory, duration=12.0, speed_scale=0.5, step_
     from adherent_lite.sim import ICubSim
 
     duration = as_positive(duration, "duration")
+    crouch_height = as_real(crouch_height, "crouch_height", low=0.0, high=1.0)
     c_v, c_f = scale_factor(speed_scale, "speed_scale"), scale_factor(step_scale, "step_scale")
     postural = as_choice(postural, "postural", ("mann", "fixed"))
     footsteps = as_choice(footsteps, "footsteps", FOOTSTEP_SOURCES)
@@ -248,7 +257,8 @@ def simulate_walking(script_or_trajectory, duration=12.0, speed_scale=0.5, step_
     t = np.arange(0.0, duration, CONTROL_DT)
     ctrl = WalkingController(kin, steps, t, CONTROL_DT, com0[2] - ground, com0, robot.joint_indices("controlled"),
                              robot.lower_limits, robot.upper_limits, ground_z=ground, gains=gains, solver=solver,
-                             height_offset=None if height is None else np.interp(t * c_v, extractor.t, height))
+                             height_offset=None if height is None else crouch_height * np.interp(t * c_v, extractor.t,
+                                                                                                  height))
     use_source = postural == "mann" and extractor is not None
     upper = np.ones(robot.n_joints)
     upper[robot.joint_indices("legs")] = 0.0
