@@ -163,13 +163,40 @@ def one_clip_dataset(tmp_path_factory):
                        {"trajectory_dir": str(folder)}), traj
 
 
+def clip_future(gen, x, row):
+    """The user's u of a closed-loop step driven by the clip: its recorded future P, D, V."""
+    from adherent_lite.mann.features import CURRENT
+    from adherent_lite.mann.joystick import DesiredTrajectory
+
+    return DesiredTrajectory(*(LAYOUT.points(x[LAYOUT.x[b]])[CURRENT + 1:] for b in ("P", "D", "V")), 0.0, False)
+
+
+def explicit_loop_loss(model, ds, traj, rows, drivers):
+    """The oracle of ClosedLoop.loss: for each sequence of ``rows``, a generator restarted by
+    from_recording at its first frame and stepped by hand, ``drivers[i](gen, x, row)`` giving the u
+    of each step; the fed-back joint state is the previous (unclipped) prediction."""
+    from adherent_lite.mann.generator import TrajectoryGenerator
+
+    expected = 0.0
+    steps = rows.shape[1] - 1
+    for seq, desired in zip(rows, drivers):
+        gen = TrajectoryGenerator.from_recording(model, traj, int(ds.frame[seq[0]]))
+        pred = None
+        for t in range(1, steps + 1):
+            r = seq[t - 1]
+            xt = gen.prepare(desired=desired(gen, ds.X[r].astype(float), r))
+            if pred is not None:
+                xt[LAYOUT.x["s_prev"]], xt[LAYOUT.x["s_dot_prev"]] = pred[LAYOUT.y["s"]], pred[LAYOUT.y["s_dot"]]
+            pred = model.predict(xt)
+            expected += np.mean(((pred - ds.Y[seq[t]]) / model.y_std.numpy()) ** 2) / (steps * len(rows))
+            gen.advance(pred)
+    return expected
+
+
 def test_closed_loop_steps_are_the_generator_driven_by_the_clip(one_clip_dataset):
     """Each closed-loop input is the one a generator restarted at the row's frame builds when given
     the clip's future; the fed-back joint state is the previous (unclipped) prediction, so the
     loss is the one of an explicit loop over from_recording generators."""
-    from adherent_lite.mann.features import CURRENT
-    from adherent_lite.mann.generator import TrajectoryGenerator
-    from adherent_lite.mann.joystick import DesiredTrajectory
     from adherent_lite.mann.closed_loop import ClosedLoop
 
     ds, traj = one_clip_dataset
@@ -182,19 +209,7 @@ def test_closed_loop_steps_are_the_generator_driven_by_the_clip(one_clip_dataset
     y = (torch.from_numpy(ds.Y) - model.y_mean) / model.y_std
     with torch.no_grad():
         loss = loop.loss(model, rows, y, joint_feedback(model))
-    expected = 0.0
-    for seq in rows:
-        gen = TrajectoryGenerator.from_recording(model, traj, int(ds.frame[seq[0]]))
-        pred = None
-        for t in range(1, 4):
-            x = ds.X[seq[t - 1]].astype(float)
-            P, D, V = (LAYOUT.points(x[LAYOUT.x[b]])[CURRENT + 1:] for b in ("P", "D", "V"))
-            xt = gen.prepare(desired=DesiredTrajectory(P, D, V, 0.0, False))
-            if pred is not None:
-                xt[LAYOUT.x["s_prev"]], xt[LAYOUT.x["s_dot_prev"]] = pred[LAYOUT.y["s"]], pred[LAYOUT.y["s_dot"]]
-            pred = model.predict(xt)
-            expected += np.mean(((pred - ds.Y[seq[t]]) / model.y_std.numpy()) ** 2) / 6
-            gen.advance(pred)
+    expected = explicit_loop_loss(model, ds, traj, rows, [clip_future] * len(rows))
     assert float(loss) == pytest.approx(expected, rel=1e-4)
     with pytest.raises(ValueError, match="rows"):
         loop.loss(model, rows[:, :1], y, joint_feedback(model))
@@ -235,9 +250,7 @@ def test_joystick_driven_sequences_step_the_generator_with_the_stick_that_asks_f
     """With joystick=0.5 the first half of the batch is driven by the stick reading of each row
     (the joystick's path ending where the clip's future ends), the second half by the future itself;
     the loss equals explicit generators stepped with those readings."""
-    from adherent_lite.mann.features import CURRENT
-    from adherent_lite.mann.generator import TrajectoryGenerator
-    from adherent_lite.mann.joystick import DesiredTrajectory, desired_trajectory, stick_readings
+    from adherent_lite.mann.joystick import desired_trajectory, stick_readings
     from adherent_lite.mann.closed_loop import ClosedLoop
 
     ds, traj = one_clip_dataset
@@ -255,24 +268,11 @@ def test_joystick_driven_sequences_step_the_generator_with_the_stick_that_asks_f
     y = (torch.from_numpy(ds.Y) - model.y_mean) / model.y_std
     with torch.no_grad():
         loss = loop.loss(model, rows, y, joint_feedback(model))
-    expected = 0.0
-    for by_stick, seq in zip((True, False), rows):
-        gen = TrajectoryGenerator.from_recording(model, traj, int(ds.frame[seq[0]]))
-        pred = None
-        for t in range(1, 4):
-            r = seq[t - 1]
-            if by_stick:
-                (mt,), (ft,) = loop.stick(np.array([r]))
-                u = desired_trajectory(mt, ft, axes=gen.joystick_axes)
-            else:
-                x = ds.X[r].astype(float)
-                u = DesiredTrajectory(*(LAYOUT.points(x[LAYOUT.x[b]])[CURRENT + 1:] for b in ("P", "D", "V")), 0.0, False)
-            xt = gen.prepare(desired=u)
-            if pred is not None:
-                xt[LAYOUT.x["s_prev"]], xt[LAYOUT.x["s_dot_prev"]] = pred[LAYOUT.y["s"]], pred[LAYOUT.y["s_dot"]]
-            pred = model.predict(xt)
-            expected += np.mean(((pred - ds.Y[seq[t]]) / model.y_std.numpy()) ** 2) / 6
-            gen.advance(pred)
+    def stick(gen, x, r):
+        (mt,), (ft,) = loop.stick(np.array([r]))
+        return desired_trajectory(mt, ft, axes=gen.joystick_axes)
+
+    expected = explicit_loop_loss(model, ds, traj, rows, [stick, clip_future])
     assert float(loss) == pytest.approx(expected, rel=1e-4)
     clip_only = ClosedLoop(model, ds, batch_size=2)
     with torch.no_grad():
