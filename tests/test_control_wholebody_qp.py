@@ -160,6 +160,11 @@ def test_torso_off_equals_zero_torso_weight(setup):
     for a, b in zip(off, oracle):
         assert np.allclose(a, b)
     assert not np.allclose(off[0], qp.build(*args)[0])
-    with pytest.raises(TypeError, match="torso must be True or False"):
-        qp.build(*args, torso=1)
+    share = qp.build(*args, torso=0.3)  # a share of the weight (the return after a crouch)
+    oracle = make_qp(setup, gains=replace(QPGains(), torso_weight=0.3 * QPGains().torso_weight)).build(*args)
+    for a, b in zip(share, oracle):
+        assert np.allclose(a, b)
+    for bad in (1.5, -0.1, float("nan"), "yes", None):
+        with pytest.raises(ValueError, match="torso must be True, False or a weight share"):
+            qp.build(*args, torso=bad)
 

@@ -130,6 +130,35 @@ def test_controller_height_offset_and_lowering():
                           robot.lower_limits, robot.upper_limits, gains=Gains(com_lowering=0.6))
 
 
+def test_torso_task_is_off_while_crouching_and_returns_along_a_smooth_step():
+    """§6.3.2 switches the torso task off while crouching; ours brings it back over Gains.torso_return."""
+    from adherent_lite.control import straight_walk
+    from adherent_lite.kinematics import Kinematics
+    from adherent_lite.robots import icub
+    from adherent_lite.walking.controller import Gains, WalkingController
+
+    robot = icub()
+    t = np.arange(0.0, 6.0, 0.01)
+    crouch = (t >= 1.0) & (t < 2.0)
+
+    def shares(**gains):
+        ctrl = WalkingController(Kinematics.from_robot(robot), straight_walk(2, step_length=0.05, step_width=0.14), t,
+                                 0.01, 0.5, np.array([0.0, 0.0, 0.55]), robot.joint_indices("controlled"),
+                                 robot.lower_limits, robot.upper_limits, gains=Gains(**gains))
+        return np.array([ctrl.torso_share(k, c) for k, c in enumerate(crouch)])
+
+    w = shares(torso_return=2.0)
+    assert np.all(w[t < 1.0] == 1.0) and np.all(w[crouch] == 0.0)          # on, then off while crouched
+    u = (t[t >= 2.0] - 2.0) / 2.0
+    assert np.allclose(w[t >= 2.0], np.where(u < 1, 3 * u**2 - 2 * u**3, 1.0))  # closed-form smooth step
+    assert np.all(np.diff(w[t >= 2.0]) >= 0) and w[-1] == 1.0
+    assert np.array_equal(shares(torso_return=0.0), (~crouch).astype(float))  # 0: the thesis' switch
+    with pytest.raises(ValueError, match="torso_return must be >= 0"):
+        shares(torso_return=-1.0)
+    with pytest.raises(ValueError, match="torso_return must be >= 0"):
+        shares(torso_return=float("nan"))
+
+
 def test_a_crouching_script_needs_the_mann_source():
     from adherent_lite.walking import JoystickScript, simulate_walking
 
@@ -223,7 +252,15 @@ def test_release_stores_the_button_targets_the_tables_and_the_k_comparison(tmp_p
     for k in (2, 3):
         _tiny_run(tmp_path / f"k{k}", rng, (HEAD_LAYOUT.input_size, HEAD_LAYOUT.output_size), rows=64, n_experts=k)
 
-    class Dataset:  # the two methods release_crouching reads
+    class Dataset:  # what release_crouching reads
+        X = rng.normal(size=(40, HEAD_LAYOUT.input_size))
+        Y = rng.normal(size=(40, HEAD_LAYOUT.output_size))
+        crouch = np.repeat([0.0, 0.3, 0.8, 1.0], 10)
+        test = np.arange(40) % 2 == 0
+
+        def mask(self, split):
+            return self.test if split == "test" else ~self.test
+
         def head_targets(self):
             return {"upright": np.array([-0.02, 0.86]), "difference": np.array([-0.12, -0.15])}
 
@@ -235,7 +272,8 @@ def test_release_stores_the_button_targets_the_tables_and_the_k_comparison(tmp_p
     def report(model):  # untrained models do not walk: crouch_report's numbers are the notebook's job
         seen.append((model.n_experts, model.metadata["head_targets"]))
         return {"directions": {"forward": {"travelled_m": 1.0 * model.n_experts}, "forward_crouched": {}},
-                "table_6_4": {"difference": (0.1, 0.1)}}
+                "table_6_4": {"difference": (0.1, 0.1)}, "t": np.arange(13) / 60,
+                "blending": np.full((13, model.n_experts), 1.0 / model.n_experts)}
 
     monkeypatch.setattr(evaluation, "crouch_report", report)
     meta = release_crouching(tmp_path / "k2", tmp_path / "out.pt", [tmp_path / "k3"], dataset=Dataset())
@@ -249,6 +287,14 @@ def test_release_stores_the_button_targets_the_tables_and_the_k_comparison(tmp_p
         {k: v["directions"] for k, v in meta["k_comparison"].items()}
     assert np.allclose(HeadTargets(**meta["head_targets"]).crouched, [-0.14, 0.71])
     assert set(meta["k_comparison"]) == {"2", "3"} and meta["minutes_table"][0]["minutes"] == 3.8
+    row = meta["k_comparison"]["3"]
+    assert np.allclose(row["blending_t"], [0.0, 0.1, 0.2]) and np.shape(row["blending"]) == (3, 3)  # 10 Hz
+    k3, d = load_mann(tmp_path / "k3" / "mann.pt"), Dataset()
+    for name, rows in (("upright", d.test & (d.crouch == 0)), ("crouched", d.test & (d.crouch >= 0.5))):
+        oracle = evaluation.joint_rmse(k3.predict(d.X[rows]), d.Y[rows], d.X[rows])
+        assert np.isclose(row["test_rmse"][name]["mann_deg"], oracle.mann_deg)
+        assert np.isclose(row["test_rmse"][name]["persistence_deg"], oracle.persistence_deg)
+        assert row["test_rmse"][name]["samples"] == int(rows.sum())
     assert set(meta["k_comparison"]["3"]["directions"]) >= {"forward", "forward_crouched"}
     upright = _tiny_run(tmp_path / "up", rng, (137, 101))
     with pytest.raises(ValueError, match="a crouching one has 161"):
@@ -279,3 +325,17 @@ def test_upright_release_stores_the_axes_the_table_and_the_stop_report(tmp_path)
     crouching = _tiny_run(tmp_path / "cr", rng, (161, 113))
     with pytest.raises(ValueError, match="an upright one has 137"):
         release_upright(crouching, tmp_path / "bad.pt", dataset=Dataset())
+
+
+def test_crouch_rmse_needs_crouch_levels_and_both_groups():
+    from types import SimpleNamespace
+
+    from adherent_lite.mann.evaluation import crouch_rmse
+
+    model = head_model()
+    X, Y = np.zeros((4, HEAD_LAYOUT.input_size)), np.zeros((4, HEAD_LAYOUT.output_size))
+    test = np.ones(4, bool)
+    with pytest.raises(ValueError, match="no crouch levels"):
+        crouch_rmse(model, SimpleNamespace(X=X, Y=Y, crouch=None, mask=lambda split: test))
+    with pytest.raises(ValueError, match="no crouched rows"):
+        crouch_rmse(model, SimpleNamespace(X=X, Y=Y, crouch=np.zeros(4), mask=lambda split: test))

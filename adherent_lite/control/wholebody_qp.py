@@ -130,10 +130,13 @@ class WholeBodyQP:
 
         ``feet_targets`` a sequence of :class:`FootTarget` (one per ``feet`` frame); ``com_ref``,
         ``com_dot_ref`` (3,); ``s_ref``, ``s_dot_ref`` (n,) the postural reference (whole robot);
-        ``torso`` False drops the torso roll/pitch task (thesis §6.3.2: off while crouching).
+        ``torso`` False drops the torso roll/pitch task (thesis §6.3.2: off while crouching), True keeps
+        it at its weight Λ_T, a number in [0, 1] scales that weight (the walking controller brings the
+        task back gradually after a crouch, :attr:`~adherent_lite.walking.controller.Gains.torso_return`).
         """
-        if not isinstance(torso, (bool, np.bool_)):
-            raise TypeError(f"torso must be True or False; got {torso!r}")
+        if isinstance(torso, str) or not isinstance(torso, (bool, np.bool_, int, float, np.floating)) \
+                or not 0.0 <= float(torso) <= 1.0:
+            raise ValueError(f"torso must be True, False or a weight share in [0, 1]; got {torso!r}")
         kin, g, cols = self.kin, self.gains, self.columns
         n = kin.n_joints
         if len(feet_targets) != len(self.feet):
@@ -157,7 +160,7 @@ class WholeBodyQP:
         J_t = kin.jacobian(self.torso_frame)[3:5, cols]  # roll/pitch rows of the angular velocity
         w_t = g.torso * tilt_error(kin.frame_pose(self.torso_frame)[:3, :3], self.torso_up)[:2]
         s_dot_star = s_dot_ref + g.postural * (s_ref - kin.s[self.controlled])  # Eq. (6.1.19)
-        w_torso = g.torso_weight if torso else 0.0
+        w_torso = g.torso_weight * float(torso)
         P = 2 * w_torso * J_t.T @ J_t
         P[6:, 6:] += 2 * g.postural_weight * np.eye(self.nc)
         P[np.diag_indices(self.nx)] += self.regularization

@@ -7,6 +7,7 @@ Taught in ``book/08_mann.ipynb``.
   ~10 000 unseen samples), next to the **persistence baseline** ŝ_i = s_{i−1} (the input's own joint
   positions). At 60 Hz consecutive postures differ little, so the baseline is already small; what
   the network adds is the part of the motion it anticipates.
+* :func:`crouch_rmse` — the same on the upright and crouched test rows of the crouching dataset.
 * :func:`generate` — a :class:`~adherent_lite.mann.generator.TrajectoryGenerator` driven by a
   piecewise-constant joystick script.
 * :func:`footsteps` — a new footstep each time the support foot (§5.3.1) changes: the new support
@@ -65,6 +66,25 @@ def joint_rmse(Y_hat, Y, X) -> JointRMSE:
     err_pers = np.degrees(X[:, layout.x["s_prev"]] - s)
     rms = lambda e, axis=None: np.sqrt(np.mean(e ** 2, axis=axis))
     return JointRMSE(float(rms(err_mann)), float(rms(err_pers)), rms(err_mann, 0), rms(err_pers, 0))
+
+
+def crouch_rmse(model, dataset, crouched_level: float = 0.5) -> dict:
+    """One-step :func:`joint_rmse` of ``model`` on the test split of a crouching
+    :class:`~adherent_lite.mann.dataset.MannDataset`, for its upright rows (crouch level 0) and its
+    crouched ones (level ≥ ``crouched_level``; transitions in between count in neither):
+    ``{"upright" | "crouched": {"mann_deg", "persistence_deg", "samples"}}``."""
+    crouch = getattr(dataset, "crouch", None)
+    if crouch is None:
+        raise ValueError("dataset has no crouch levels: build it with build_dataset(crouching=True)")
+    test = dataset.mask("test")
+    out = {}
+    for name, rows in (("upright", test & (crouch == 0)), ("crouched", test & (crouch >= crouched_level))):
+        if not rows.any():
+            raise ValueError(f"the dataset's test split has no {name} rows")
+        X, Y = dataset.X[rows], dataset.Y[rows]
+        r = joint_rmse(model.predict(X), Y, X)
+        out[name] = {"mann_deg": r.mann_deg, "persistence_deg": r.persistence_deg, "samples": int(rows.sum())}
+    return out
 
 
 def rollout_error(model, trajectory, seconds: float = 10.0, robot=None) -> dict:

@@ -24,7 +24,10 @@ two reports for BASE, the model the fine-tuning started from, so the chapter can
 * ``joystick_axes``: :data:`JOYSTICK_AXES`, so both generators take the same joystick;
 * ``minutes_table``: the Table 5.1/6.1 analogue of the training data;
 * ``k_comparison``: :func:`~adherent_lite.mann.evaluation.crouch_report` numbers of RUN and of every
-  OTHER_RUN (e.g. K = 4 against K = 8), keyed by their number of experts.
+  OTHER_RUN (e.g. K = 4 against K = 8), keyed by their number of experts: the generations, the
+  Table 6.4 means, the one-step test RMSE upright and crouched
+  (:func:`~adherent_lite.mann.evaluation.crouch_rmse`) and the Fig. 6.15 blending coefficients at
+  10 Hz (``blending_t``, ``blending``).
 """
 
 from __future__ import annotations
@@ -33,7 +36,10 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 
+BLENDING_EVERY = 6
+"""Every how many 60 Hz frames the k_comparison keeps the blending coefficients (10 Hz)."""
 JOYSTICK_AXES = (0.40, 0.25, 0.20)
 """(forward, backward, side) semi-axes [m] of the desired path (§5.4.2) stored with the shipped
 models: the thesis' forward and backward ones, and a side one matched to the synthetic data's
@@ -109,7 +115,7 @@ def release_crouching(run, out, others=(), seed: int = 0, scale: float = 1.0, da
 
     from adherent_lite.mann.crouch import HeadTargets
     from adherent_lite.mann.dataset import build_dataset
-    from adherent_lite.mann.evaluation import crouch_report
+    from adherent_lite.mann.evaluation import crouch_report, crouch_rmse
     from adherent_lite.mann.model import load_mann
 
     torch.set_num_threads(1)  # one sample per generator step: threads only add overhead
@@ -127,6 +133,9 @@ def release_crouching(run, out, others=(), seed: int = 0, scale: float = 1.0, da
         history = model.metadata["history"]
         comparison[str(model.n_experts)] = {
             "directions": report["directions"], "table_6_4": report["table_6_4"],
+            "test_rmse": crouch_rmse(model, dataset),
+            "blending_t": np.asarray(report["t"])[::BLENDING_EVERY].tolist(),
+            "blending": np.asarray(report["blending"])[::BLENDING_EVERY].tolist(),
             "epochs": model.metadata["epochs"], "wall_time_s": model.metadata["wall_time_s"],
             "final_train_loss": history["train_loss"][-1], "final_val_loss": history["val_loss"][-1]}
     model = load_mann(Path(run) / "mann.pt")

@@ -61,6 +61,15 @@ CHEST_UP = np.array([0.0, 1.0, 0.0])
 """The chest axis that is vertical when iCub's torso is upright (chest y; its z is frontal)."""
 
 
+def smooth_step(u: float) -> float:
+    """3u² − 2u³: from 0 at u = 0 to 1 at u = 1 with zero slope at both ends.
+
+    >>> smooth_step(0.0), smooth_step(0.5), smooth_step(1.0)
+    (0.0, 0.5, 1.0)
+    """
+    return u * u * (3.0 - 2.0 * u)
+
+
 @dataclass(frozen=True)
 class Gains:
     """Simplified-model gains (ADHERENT's k_dcm 1.1, K_CoM 4.0, K_ZMP 1.0), the time constant [s] of a
@@ -75,6 +84,18 @@ class Gains:
     instead (the gain below 1) calms it too (std 2.8 cm, DCM error 0.5 cm on six forward steps at
     c_v 0.5, c_f 0.6) but loses fast walking: at c_v 1, c_f 0.6 the robot falls at the third step
     with K_ZMP 0.15, 0.3 or 0.5, and walks eight steps with K_ZMP 1 (filtered or not).
+
+    **The torso task comes back gradually after a crouch** (``torso_return`` [s], ours): the thesis
+    switches the task off while crouching (§6.3.2) and does not say how it returns. Switched on at
+    once when the button is released, it pulls the still-leaning trunk upright within a few control
+    periods (gain 10, weight 10) while the generated posture rises over about a second: measured on
+    crouched forward walking released at 11 s (c_v 0.5, c_f 0.6), the head jumped 10 cm in 0.25 s,
+    the stance hip and ankle reached their roll and pitch limits and the QP became infeasible 0.5 s
+    after the release reached the robot. Its weight now returns along a smooth step
+    (:meth:`WalkingController.torso_share`). Measured on that walk released at 9, 10, 11, 12 and
+    13 s: switched at once, all five failed 0.5–4 s after the release, with at most one upright
+    step; returning over 1 s, all five still failed; over 1.5, 2 and 3 s all five walked on upright
+    (4–5 steps each, to the end of the run).
     """
 
     dcm: float = 1.1
@@ -85,6 +106,7 @@ class Gains:
     apex_ratio: float = 0.4
     com_lowering: float = 0.03
     lowering_time: float = 1.0
+    torso_return: float = 2.0
 
 
 @dataclass
@@ -122,6 +144,8 @@ class WalkingController:
         if not (0.0 <= gains.com_lowering < com_height) or not gains.lowering_time > 0.0:
             raise ValueError(f"gains.com_lowering must be in [0, com_height = {com_height:.3f}) m and "
                              f"gains.lowering_time > 0; got {gains.com_lowering}, {gains.lowering_time}")
+        if not gains.torso_return >= 0.0:
+            raise ValueError(f"gains.torso_return must be >= 0 s; got {gains.torso_return}")
         self.plan = DCMPlan(steps, com_height - gains.com_lowering, initial_com=initial_com[:2])
         self.ref = self.plan.sample(self.t)
         self.feet = plan_swing_feet(steps, self.t, height=gains.swing_height, apex_ratio=gains.apex_ratio)
@@ -142,6 +166,8 @@ class WalkingController:
         self._zmp_alpha = dt / (gains.zmp_filter + dt)
         self.offset = np.zeros(2)
         self._stance = None
+        self._torso_return = float(gains.torso_return)
+        self._upright_since = -np.inf
 
     def _odometry(self, k: int) -> None:
         """At the first sample of a single support, offset ← planned − measured stance-foot position."""
@@ -158,8 +184,20 @@ class WalkingController:
         plus ``height_offset[k]`` (e.g. a crouch, :func:`~adherent_lite.walking.simulate.simulate_walking`)."""
         drop, duration = self._lowering
         u = min(max(self.t[k] - self.t[0], 0.0) / duration, 1.0)
-        return (self.com_z - drop * u * u * (3.0 - 2.0 * u) + self._offset_z[k],
+        return (self.com_z - drop * smooth_step(u) + self._offset_z[k],
                 -drop * 6.0 * u * (1.0 - u) / duration + self._offset_z_dot[k])
+
+    def torso_share(self, k: int, crouch: bool) -> float:
+        """Share of the torso task's weight at sample k: 0 while ``crouch`` (thesis §6.3.2), then back
+        to 1 along the smooth step 3u² − 2u³, u = (time since the release) / ``Gains.torso_return``."""
+        if crouch:
+            self._upright_since = np.inf
+            return 0.0
+        if self._upright_since == np.inf:
+            self._upright_since = self.t[k]
+        if self._torso_return <= 0.0:
+            return 1.0
+        return smooth_step(min(max(self.t[k] - self._upright_since, 0.0) / self._torso_return, 1.0))
 
     def foot_targets(self, k: int) -> list[FootTarget]:
         """The swing-foot planner's sole poses and mixed velocities at sample k, left then right."""
@@ -205,7 +243,7 @@ class WalkingController:
                     targets[i] = FootTarget(kin.frame_pose(SOLE_FRAMES[foot]))
         z, z_dot = self.com_height(k)
         nu_star = self.qp.solve(targets, np.r_[com_cmd, z], np.r_[com_dot_cmd, z_dot], s_ref, s_dot_ref,
-                                torso=not crouch)
+                                torso=self.torso_share(k, crouch))
         o = self.offset
         log = StepLog(com=com - np.r_[o, 0.0], com_desired=np.r_[com_cmd - o, z], dcm=dcm - o,
                       dcm_desired=ref.dcm[k] - o, zmp=raw - o, zmp_desired=zmp_des - o,
