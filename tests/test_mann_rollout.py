@@ -246,6 +246,40 @@ def test_transitions_are_the_starts_and_stops_of_the_recording(one_clip_dataset)
     assert len(expected) > 0 and np.array_equal(found, expected)
 
 
+def test_sideways_starts_are_the_recording_s_side_steps(tmp_path, one_clip_dataset):
+    """Against the clip's own base velocity (central differences of its ground positions) in the
+    facing frame (iCub's base −x), on the rows clear of the thresholds; none in a forward walk."""
+    from adherent_lite.mann.closed_loop import ClosedLoop
+    from adherent_lite.mann.dataset import ClipInfo, MannDataset
+    from adherent_lite.mann.features import build_features, feature_frames
+    from adherent_lite.mocap.synth import generate_clip
+    from adherent_lite.retarget import retarget
+    from adherent_lite.robots import icub
+
+    traj = retarget(generate_clip("side", 8.0, seed=2).motion, icub(), progress=False)
+    traj.save(tmp_path / "clip.npz")
+    X, Y = build_features(traj)
+    frames = feature_frames(traj.n_frames)
+    n = len(frames)
+    ds = MannDataset(X.astype(np.float32), Y.astype(np.float32), np.zeros(n, int), frames, np.zeros(n, int),
+                     np.zeros(n, bool), (ClipInfo("clip", "synthetic", "side", False, traj.n_frames, 0),),
+                     {"trajectory_dir": str(tmp_path)})
+    loop = ClosedLoop(tiny_model(), ds, batch_size=1)
+    starts = loop.starts(5)
+    v = np.gradient(traj.base_positions[:, :2], axis=0) * 60
+    facing = -traj.base_poses[:, :2, 0] / np.linalg.norm(traj.base_poses[:, :2, 0], axis=1, keepdims=True)
+    along = np.sum(v * facing, axis=1)
+    across = v[:, 1] * facing[:, 0] - v[:, 0] * facing[:, 1]
+    f = ds.frame[starts]
+    speed, lateral = np.hypot(along[f], across[f]), np.abs(across[f]) - np.abs(along[f])
+    expected = (speed > 0.1) & (lateral > 0)
+    clear = (np.abs(speed - 0.1) > 0.02) & (np.abs(lateral) > 0.02)
+    found = np.isin(starts, loop.sideways(starts))
+    assert expected[clear].sum() > 20 and np.array_equal(found[clear], expected[clear])
+    forward = ClosedLoop(tiny_model(), one_clip_dataset[0], batch_size=1)
+    assert len(forward.sideways(forward.starts(5))) == 0
+
+
 def test_joystick_driven_sequences_step_the_generator_with_the_stick_that_asks_for_the_clip(one_clip_dataset):
     """With joystick=0.5 the first half of the batch is driven by the stick reading of each row
     (the joystick's path ending where the clip's future ends), the second half by the future itself;

@@ -92,6 +92,18 @@ class ClosedLoop:
         slow, fast = np.minimum(now, ahead), np.maximum(now, ahead)
         return starts[(slow < as_real(still, "still", low=0.0)) & (fast > as_real(moving, "moving", low=0.0))]
 
+    def sideways(self, starts: np.ndarray, moving: float = 0.1) -> np.ndarray:
+        """The ``starts`` whose row side-steps: the recorded ground velocity now, in the local frame L,
+        is faster than ``moving`` [m/s] and more lateral than longitudinal (|v_y| > |v_x|).
+        Repeating them in the rows drawn (``finetune-mann --side-weight``) aims the fine-tuning at
+        the side-stepping that drifts backward."""
+        from adherent_lite.mann.features import CURRENT
+
+        starts = np.asarray(starts, int)
+        V = self.layout.points(self.dataset.X[starts, self.layout.x["V"]].astype(np.float64))[:, CURRENT]
+        fast = np.hypot(V[:, 0], V[:, 1]) > as_real(moving, "moving", low=0.0)
+        return starts[fast & (np.abs(V[:, 1]) > np.abs(V[:, 0]))]
+
     def _trajectory(self, clip: int):
         if clip not in self._trajectories:
             self._trajectories[clip] = self.dataset.trajectory(self.dataset.clips[clip].name)

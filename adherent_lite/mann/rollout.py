@@ -283,6 +283,9 @@ def finetune_mann_main(argv=None) -> int:
     parser.add_argument("--transition-weight", type=int, default=0, metavar="W",
                         help="with --closed-loop: draw the sequences that start at a start or stop (ClosedLoop."
                         "transitions) W + 1 times as often (default 0: uniformly)")
+    parser.add_argument("--side-weight", type=int, default=0, metavar="W",
+                        help="with --closed-loop: draw the sequences that start side-stepping (ClosedLoop.sideways) "
+                        "W + 1 times as often (default 0)")
     parser.add_argument("--joystick", type=float, default=0.0, metavar="FRACTION",
                         help="with --closed-loop: the fraction of each batch driven by the joystick reading that asks "
                         "for the clip's future instead of the future itself (ClosedLoop.stick; default 0)")
@@ -298,8 +301,10 @@ def finetune_mann_main(argv=None) -> int:
     starts = {split: loop.starts(args.steps, split) if loop else sequence_starts(ds.clip, ds.frame, ds.test,
                                                                                   args.steps, split)
               for split in ("train", "test")}
-    if loop and args.transition_weight > 0:
-        starts["train"] = np.concatenate([starts["train"], *[loop.transitions(starts["train"])] * args.transition_weight])
+    if loop:  # repeated rows, selected on the uniform set of starts
+        uniform = starts["train"]
+        starts["train"] = np.concatenate([uniform, *[loop.transitions(uniform)] * args.transition_weight,
+                                          *[loop.sideways(uniform)] * args.side_weight])
     finetune_rollout(model, ds.X, ds.Y, starts["train"], args.steps, args.updates, batch_size=args.batch_size,
                      lr=args.lr, val_starts=starts["test"], seed=args.seed, out_dir=args.out, resume=args.resume,
                      progress=False if args.quiet else None, closed_loop=loop)
