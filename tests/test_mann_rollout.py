@@ -344,3 +344,47 @@ def test_foot_error_is_the_soles_displacement_to_first_order(one_clip_dataset):
         assert float(with_feet) > float(plain.loss(model, seq, y, joint_feedback(model)))
     with pytest.raises(ValueError, match="foot_weight"):
         ClosedLoop(model, ds, batch_size=1, foot_weight=-1.0)
+
+
+def test_drift_term_is_the_support_sole_s_extra_motion_summed_over_the_rollout(one_clip_dataset):
+    """drift_weight · mean(E²), E = Σ_t J_f(s_t) [(ŝ_t − ŝ_{t−1}) − (s_t − s_{t−1})] [cm] with f the
+    generator's support foot before each step: against generators stepped by hand and the sole's
+    Jacobian by central differences of its forward kinematics (pinocchio)."""
+    from adherent_lite.kinematics import Kinematics
+    from adherent_lite.mann.closed_loop import ClosedLoop
+    from adherent_lite.mann.generator import TrajectoryGenerator
+    from adherent_lite.robots import icub
+
+    ds, traj = one_clip_dataset
+    model = tiny_model()
+    model.set_normalization(*(a.astype(np.float64) for a in (ds.X.mean(0), ds.X.std(0), ds.Y.mean(0), ds.Y.std(0))))
+    starts = ClosedLoop(model, ds, batch_size=2).starts(3)
+    rows = np.array([starts[5], starts[70]])[:, None] + np.arange(4)
+    s_cols = LAYOUT.y["s"]
+    assert np.allclose(ds.Y[rows[:, 0]][:, s_cols], traj.joint_positions[ds.frame[rows[:, 0]]], atol=1e-6)  # restart
+    y = (torch.from_numpy(ds.Y) - model.y_mean) / model.y_std
+    w = 0.5
+    with torch.no_grad():
+        plain = ClosedLoop(model, ds, batch_size=2).loss(model, rows, y, joint_feedback(model))
+        drifted = ClosedLoop(model, ds, batch_size=2, drift_weight=w).loss(model, rows, y, joint_feedback(model))
+    kin = Kinematics.from_robot(icub())
+    sole = lambda q, f: kin.update(np.eye(4), q).frame_pose(f"{f[0]}_sole")[:3, 3]
+    E = np.zeros((len(rows), 3))
+    for i, seq in enumerate(rows):
+        gen = TrajectoryGenerator.from_recording(model, traj, int(ds.frame[seq[0]]))
+        s_hat_prev, pred = ds.Y[seq[0]][s_cols].astype(np.float64), None
+        for t in range(1, 4):
+            foot = gen.states[-1].support_foot
+            xt = gen.prepare(desired=clip_future(gen, ds.X[seq[t - 1]].astype(float), seq[t - 1]))
+            if pred is not None:
+                xt[LAYOUT.x["s_prev"]], xt[LAYOUT.x["s_dot_prev"]] = pred[LAYOUT.y["s"]], pred[LAYOUT.y["s_dot"]]
+            pred = model.predict(xt)
+            d = (pred[s_cols] - s_hat_prev) - (ds.Y[seq[t]][s_cols] - ds.Y[seq[t - 1]][s_cols]).astype(np.float64)
+            q, n = ds.Y[seq[t]][s_cols].astype(np.float64), np.linalg.norm(d)
+            h = 1e-6
+            E[i] += (sole(q + h * d / n, foot) - sole(q - h * d / n, foot)) / (2 * h) * n * 100.0
+            s_hat_prev = pred[s_cols]
+            gen.advance(pred)
+    assert float(drifted - plain) > 1e-3 and float(drifted - plain) == pytest.approx(w * np.mean(E ** 2), rel=1e-3)
+    with pytest.raises(ValueError, match="drift_weight"):
+        ClosedLoop(model, ds, batch_size=1, drift_weight=float("nan"))

@@ -53,7 +53,8 @@ class ClosedLoop:
     shape (a Bézier, at constant speed) is not the data's. ``foot_weight``: adds that many times
     the foot-placement error of :meth:`foot_error` to the loss (0: the plain z-scored MSE)."""
 
-    def __init__(self, model: MANN, dataset, batch_size: int, joystick: float = 0.0, foot_weight: float = 0.0):
+    def __init__(self, model: MANN, dataset, batch_size: int, joystick: float = 0.0, foot_weight: float = 0.0,
+                 drift_weight: float = 0.0):
         from adherent_lite.mann.features import HEAD_LAYOUT, LAYOUT
         from adherent_lite.mann.generator import TrajectoryGenerator
         from adherent_lite.robots import icub
@@ -64,6 +65,7 @@ class ClosedLoop:
         self.generators = [TrajectoryGenerator(model, robot=robot) for _ in range(as_count(batch_size, "batch_size"))]
         self.joystick = as_real(joystick, "joystick", low=0.0, high=1.0)
         self.foot_weight = as_real(foot_weight, "foot_weight", low=0.0)
+        self.drift_weight = as_real(drift_weight, "drift_weight", low=0.0)
         self._kinematics = None
         self._trajectories = {}
         self._crouched = (dataset.crouch > 0.5 if self.layout.head and dataset.crouch is not None
@@ -155,11 +157,32 @@ class ClosedLoop:
         order (:meth:`foot_jacobians`), averaged over both soles and x, y, z. The kinematically
         feasible base moves with the stance sole, so this is what the generated base path feels
         of a joint error; the plain MSE weighs every output alike."""
-        cols = torch.arange(model.output_size)[self.layout.y["s"]]
-        s_hat = pred[:, cols] * model.y_std[cols] + model.y_mean[cols]
+        s_hat = self._joints(model, pred)
         s = torch.from_numpy(self.dataset.Y[np.asarray(rows, int)][:, self.layout.y["s"]].astype(np.float32))
         e = torch.einsum("nij,nj->ni", self.foot_jacobians(rows), s_hat - s) * 100.0
         return torch.mean(e ** 2)
+
+    def _joints(self, model: MANN, pred: torch.Tensor) -> torch.Tensor:
+        """The joint positions ŝ (N, 32) of z-scored predictions ``pred`` (N, m), in radians."""
+        cols = torch.arange(model.output_size)[self.layout.y["s"]]
+        return pred[:, cols] * model.y_std[cols] + model.y_mean[cols]
+
+    def support_motion_error(self, s_hat: torch.Tensor, s_hat_prev: torch.Tensor, rows: np.ndarray,
+                             prev_rows: np.ndarray, feet) -> torch.Tensor:
+        """(N, 3) [cm]: how much further the support sole of each sequence (``feet``, "left"/"right",
+        the generators' support feet) moves relative to the base from the previous frame with the
+        generated joints (``s_hat_prev`` → ``s_hat``) than in the recording (``prev_rows`` →
+        ``rows``), to first order (J of :meth:`foot_jacobians`). The feasible base moves by minus
+        that motion, so its sum over a rollout is the error of the generated base displacement:
+        the side-stepping drift that the per-frame :meth:`foot_error` leaves."""
+        Y = self.dataset.Y
+        s_cols = self.layout.y["s"]
+        ds_rec = torch.from_numpy((Y[np.asarray(rows, int)][:, s_cols] - Y[np.asarray(prev_rows, int)][:, s_cols])
+                                  .astype(np.float32))
+        J = self.foot_jacobians(rows)
+        pick = torch.tensor([0 if f == "left" else 3 for f in feet])[:, None] + torch.arange(3)
+        J_f = torch.gather(J, 1, pick[:, :, None].expand(-1, -1, J.shape[2]))
+        return torch.einsum("nij,nj->ni", J_f, (s_hat - s_hat_prev) - ds_rec) * 100.0
 
     def loss(self, model: MANN, rows: np.ndarray, y: torch.Tensor, feedback) -> torch.Tensor:
         """Mean z-scored MSE of the closed-loop rollouts from rows[:, 0] (B ≤ batch_size) against the
@@ -176,7 +199,10 @@ class ClosedLoop:
         by_stick = np.arange(len(gens)) < round(self.joystick * len(gens))
         xc, yc, scale, offset = feedback
         total, pred = 0.0, None
+        drift = 0.0
+        s_prev = torch.from_numpy(ds.Y[rows[:, 0]][:, self.layout.y["s"]].astype(np.float32))  # the restart's
         for t in range(1, rows.shape[1]):
+            feet = [gen.states[-1].support_foot for gen in gens]  # the foot the next advance holds
             inputs = np.array([gen.prepare(desired=self._desired(r, gen if stick else None), crouch=bool(crouched[r]))
                                for gen, r, stick in zip(gens, rows[:, t - 1], by_stick)])
             xt = model.normalize_x(inputs)
@@ -186,7 +212,14 @@ class ClosedLoop:
             total = total + torch.mean((pred - y[rows[:, t]]) ** 2)
             if self.foot_weight > 0:
                 total = total + self.foot_weight * self.foot_error(model, pred, rows[:, t])
+            if self.drift_weight > 0:
+                s_now = self._joints(model, pred)
+                drift = drift + self.support_motion_error(s_now, s_prev, rows[:, t], rows[:, t - 1], feet)
+                s_prev = s_now
             outputs = (pred.detach() * model.y_std + model.y_mean).double().numpy()
             for gen, out in zip(gens, outputs):
                 gen.advance(out)
-        return total / (rows.shape[1] - 1)
+        total = total / (rows.shape[1] - 1)
+        if self.drift_weight > 0:  # the base displacement error accumulated over the rollout [cm²]
+            total = total + self.drift_weight * torch.mean(drift ** 2)
+        return total

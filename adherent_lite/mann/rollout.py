@@ -195,6 +195,7 @@ def finetune_rollout(model: MANN, X, Y, starts, steps: int = 30, updates: int = 
         settings = {"steps": steps, "closed_loop": closed_loop is not None, "updates": updates, "batch_size": batch_size,
                     "joystick": closed_loop.joystick if closed_loop is not None else 0.0,
                     "foot_weight": closed_loop.foot_weight if closed_loop is not None else 0.0,
+                    "drift_weight": closed_loop.drift_weight if closed_loop is not None else 0.0,
                     "lr": lr, "weight_decay": weight_decay, "seed": seed}
         bar = tqdm(total=updates, initial=done, desc=f"rollout T={steps}", unit="update",
                    disable=None if progress is None else not progress)
@@ -291,12 +292,16 @@ def finetune_mann_main(argv=None) -> int:
                         "for the clip's future instead of the future itself (ClosedLoop.stick; default 0)")
     parser.add_argument("--foot-weight", type=float, default=0.0, metavar="W",
                         help="with --closed-loop: add W times the foot-placement error [cm^2] (ClosedLoop.foot_error)")
+    parser.add_argument("--drift-weight", type=float, default=0.0, metavar="W",
+                        help="with --closed-loop: add W times the squared error of the base displacement the support "
+                        "sole implies, summed over the rollout [cm^2] (ClosedLoop.support_motion_error)")
     parser.add_argument("--resume", action="store_true", help="continue from OUT/rollout_checkpoint.pt")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     model = load_mann(args.model)
     ds = build_dataset(seed=args.data_seed, scale=args.scale, crouching=args.crouching, progress=not args.quiet)
-    loop = (ClosedLoop(model, ds, args.batch_size, joystick=args.joystick, foot_weight=args.foot_weight)
+    loop = (ClosedLoop(model, ds, args.batch_size, joystick=args.joystick, foot_weight=args.foot_weight,
+                       drift_weight=args.drift_weight)
             if args.closed_loop else None)
     starts = {split: loop.starts(args.steps, split) if loop else sequence_starts(ds.clip, ds.frame, ds.test,
                                                                                   args.steps, split)
