@@ -64,6 +64,30 @@ def test_footsteps_of_a_retargeted_walk_follow_the_support_foot():
     assert side[steps.feet == "left"].mean() > side[steps.feet == "right"].mean() + 0.04
 
 
+def test_step_advance_of_a_retargeted_walk_is_invariant_to_a_planar_motion():
+    """A forward walk steps forward and alternates sides; rotating and translating the whole
+    trajectory in the ground plane leaves every step's (along, across) unchanged."""
+    from dataclasses import replace
+
+    from adherent_lite.mann.evaluation import step_advance
+    from adherent_lite.mocap.synth import generate_clip
+    from adherent_lite.retarget import retarget
+    from adherent_lite.robots import icub
+
+    traj = retarget(generate_clip("forward", duration=6.0, seed=0).motion, icub(), progress=False)
+    a = step_advance(footsteps(traj))
+    assert len(a["along"]) >= 5 and np.all(a["along"][1:] > 0.05)       # forward steps
+    assert np.all(np.sign(a["across"]) == np.where(a["feet"] == "left", 1, -1))
+    c, s = np.cos(0.7), np.sin(0.7)
+    M = np.eye(4)
+    M[:2, :2], M[:2, 3] = [[c, -s], [s, c]], [1.5, -2.0]
+    moved = step_advance(footsteps(replace(traj, base_poses=M @ traj.base_poses)))
+    for key in ("along", "across"):
+        assert np.allclose(moved[key], a[key], atol=1e-9)
+    with pytest.raises(ValueError, match="no facing yaws"):
+        step_advance(replace(footsteps(traj), facing=None))
+
+
 def test_generate_follows_the_script():
     from test_mann_generator import constant_model, standing_output
 

@@ -14,6 +14,7 @@ Taught in ``book/08_mann.ipynb``.
   sole's ground position and yaw at that frame (support chattering between planted feet merged).
 * Stopping (does the generator stop when told to, and which inputs drive it):
   :mod:`adherent_lite.mann.stopping`.
+* :func:`step_advance` — each footstep from the other foot's last one, in the base's facing frame.
 * :func:`footstep_displacement` — our reading of the "mean footstep displacement from the desired
   motion direction" of Figs. 5.6–5.9: for each foot, the line through its first footstep along the
   commanded (world) direction; the mean distance of that foot's later footsteps from it. (A line per
@@ -144,12 +145,14 @@ def generate(model, script, duration: float = 10.0, **generator_options):
 @dataclass(frozen=True)
 class Footsteps:
     """``times`` (n,) [s], ``feet`` (n,) "left"/"right", ``positions`` (n, 2) sole ground positions,
-    ``yaws`` (n,) sole yaw [rad]."""
+    ``yaws`` (n,) sole yaw [rad]; ``facing`` (n,) the yaw [rad] of the base's frontal axis (iCub's
+    base −x) at each footstep (None when not known)."""
 
     times: np.ndarray
     feet: np.ndarray
     positions: np.ndarray
     yaws: np.ndarray
+    facing: np.ndarray | None = None
 
 
 def footsteps(trajectory, robot=None, merge_distance: float = 0.04) -> Footsteps:
@@ -164,7 +167,7 @@ def footsteps(trajectory, robot=None, merge_distance: float = 0.04) -> Footsteps
     merge_distance = as_positive(merge_distance, "merge_distance", allow_zero=True)
     feet = np.asarray(trajectory.support_foot)
     kin = Kinematics.from_robot(robot)
-    times, kept, positions, yaws, last = [], [], [], [], {}
+    times, kept, positions, yaws, facing, last = [], [], [], [], [], {}
     for k in np.flatnonzero(np.r_[True, feet[1:] != feet[:-1]]):
         H_sole = kin.update(trajectory.base_poses[k], trajectory.joint_positions[k]).frame_pose(
             robot.sole_rectangle(feet[k]).frame)
@@ -175,7 +178,34 @@ def footsteps(trajectory, robot=None, merge_distance: float = 0.04) -> Footsteps
         kept.append(feet[k])
         positions.append(H_sole[:2, 3])
         yaws.append(float(np.arctan2(H_sole[1, 0], H_sole[0, 0])))
-    return Footsteps(np.array(times), np.array(kept), np.array(positions).reshape(-1, 2), np.array(yaws))
+        R = trajectory.base_poses[k]
+        facing.append(float(np.arctan2(-R[1, 0], -R[0, 0])))
+    return Footsteps(np.array(times), np.array(kept), np.array(positions).reshape(-1, 2), np.array(yaws),
+                     np.array(facing))
+
+
+def step_advance(steps: Footsteps) -> dict[str, np.ndarray]:
+    """Where each footstep lands from the other foot's last one, in the facing frame of the base at
+    that footstep: ``along`` (m,) [m] forward +, ``across`` (m,) [m] left +, ``feet`` (m,) the foot
+    that stepped, for every footstep after the first whose foot differs from the previous one's.
+    Walking sideways, ``along`` says whether the steps creep forward or backward (the per-step
+    reading of the drift that :func:`footstep_displacement` averages).
+
+    Facing +y, a step to the left (−x) that lands 2 cm back, then a closing step 1 cm back:
+
+    >>> steps = Footsteps(times=np.arange(3.0), feet=np.array(["right", "left", "right"]),
+    ...                   positions=np.array([[0.05, 0.0], [-0.25, -0.02], [-0.05, -0.03]]), yaws=np.zeros(3),
+    ...                   facing=np.full(3, np.pi / 2))
+    >>> a = step_advance(steps)
+    >>> a["along"].round(3).tolist(), a["across"].round(3).tolist(), a["feet"].tolist()
+    ([-0.02, -0.01], [0.3, -0.2], ['left', 'right'])
+    """
+    if steps.facing is None:
+        raise ValueError("steps has no facing yaws: take them from footsteps(trajectory)")
+    new = np.flatnonzero(steps.feet[1:] != steps.feet[:-1]) + 1
+    d = steps.positions[new] - steps.positions[new - 1]
+    c, s = np.cos(steps.facing[new]), np.sin(steps.facing[new])
+    return {"along": d[:, 0] * c + d[:, 1] * s, "across": -d[:, 0] * s + d[:, 1] * c, "feet": steps.feet[new]}
 
 
 def footstep_displacement(steps: Footsteps, direction) -> float:
