@@ -31,6 +31,26 @@ more than 0.6°.
   400 updates as above: footstep displacement forward / backward / left / right 1.5 / 2.6 / 18.5 /
   14.4 cm against 5.1 / 1.3 / 24.4 / 16.3 before, the same stops. It helps; it does not remove the
   backward drift (left walking still 0.34 m back in 10 s).
+
+Per step (:func:`~adherent_lite.mann.evaluation.step_advance`), that drift is each side step
+landing 1.6–4.1 cm behind the other foot along the facing direction (the held-out side clip:
+−0.3 / −0.1 cm). Four more variants of the last stage, each from the shipped model (T = 60 unless
+said, lr 2e-5, starts and stops 4×, foot weight 0.3), left / right footstep displacement [cm] at
+updates 100, 200, 300, 400 of 10 s generations (shipped: 18.5 / 14.4):
+
+* 2 s rollouts (T = 120), 300 updates: 17.0/17.6, 19.4/16.9, 16.9/12.8;
+* ``foot_weight`` 1.0: 19.6/9.7, 16.5/13.9, 14.9/13.1, 17.2/10.1;
+* side-stepping starts drawn 4× (``finetune-mann --side-weight 3``, :meth:`ClosedLoop.sideways`):
+  18.8/20.8, 16.1/16.4, 10.2/14.5, 3.2/15.6, but left walking then travelled 0.76 and 0.21 m
+  (shipped 1.28 m): it slowed down, it did not straighten;
+* ``drift_weight`` (:meth:`ClosedLoop.support_motion_error`, the base displacement that the
+  support sole implies, summed over the rollout; its mean square is ~4 cm² on the shipped model,
+  against a foot error of ~1.9 cm²) 0.05: 17.7/11.5, 18.4/14.2, 10.5/14.4, 16.0/9.6; 0.5:
+  17.4/14.8, 19.9/10.3.
+
+The figures swing by 5 cm between checkpoints of the same run, and the leading foot still landed
+2.4–4.0 cm back per step in the checkpoints measured that way (the shipped model, T = 120 at 300
+updates, foot weight 1.0 at 400, drift weight 0.05 at 300). None was shipped.
 """
 
 from __future__ import annotations
