@@ -120,7 +120,7 @@ def test_controller_height_offset_and_lowering():
     assert np.isclose(z[0, 0], 0.55) and np.isclose(z[0, 1], 0.0)
     k1 = int(round(Gains().lowering_time / 0.01))
     assert np.isclose(z[k1, 0], 0.55 - Gains().com_lowering) and abs(z[k1, 1]) < 1e-9
-    assert np.allclose(z[t >= 2.6, 0], 0.55 - 0.03 - 0.05)
+    assert np.allclose(z[t >= 2.6, 0], 0.55 - Gains().com_lowering - 0.05)
     assert np.allclose(np.gradient(z[:, 0], 0.01)[5:-5], z[5:-5, 1], atol=2e-3)  # the rate is the derivative
     with pytest.raises(ValueError, match="height_offset"):
         WalkingController(kin, steps, t, 0.01, 0.5, np.array([0.0, 0.0, 0.55]), robot.joint_indices("controlled"),

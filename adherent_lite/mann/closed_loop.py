@@ -12,7 +12,7 @@ limits, yaw, feasible base of Eq. 5.3.1). The gradient flows through the joint s
 the open loop; the generated path is data (the feasible base is not differentiable). The
 training inputs are then what the network meets in use.
 
-Two options of the closed loop, for what it left: side-stepping that drifts backward (the
+Options of the closed loop, for what it left: side-stepping that drifts backward (the
 chapter-8 model after four stages without them, 10 s to the left: 1.21 m sideways and 0.43 m back, where the data side-steps
 1.7° back) and a slow start from rest. Driven by a side clip's own future from eight of its
 frames, the generator drifts 5–25° further back than the recording over 6 s, while the same
@@ -45,12 +45,16 @@ updates 100, 200, 300, 400 of 10 s generations (shipped: 18.5 / 14.4):
   (shipped 1.28 m): it slowed down, it did not straighten;
 * ``drift_weight`` (:meth:`ClosedLoop.support_motion_error`, the base displacement that the
   support sole implies, summed over the rollout; its mean square is ~4 cm² on the shipped model,
-  against a foot error of ~1.9 cm²) 0.05: 17.7/11.5, 18.4/14.2, 10.5/14.4, 16.0/9.6; 0.5:
-  17.4/14.8, 19.9/10.3.
+  against a foot error of ~1.9 cm²) 0.05: 17.7/11.5, 18.4/14.2, 10.5/14.4, 16.0/9.6; **0.5:
+  17.4/14.8, 19.9/10.3, 13.5/12.4, 9.2/3.2**.
 
-The figures swing by 5 cm between checkpoints of the same run, and the leading foot still landed
-2.4–4.0 cm back per step in the checkpoints measured that way (the shipped model, T = 120 at 300
-updates, foot weight 1.0 at 400, drift weight 0.05 at 300). None was shipped.
+The figures swing by 5 cm between checkpoints of the same run; in the first three variants the
+leading foot still landed 2.4–4.0 cm back per step (the model before, T = 120 at 300 updates, foot
+weight 1.0 at 400, drift weight 0.05 at 300). Drift weight 0.5 at 400 updates is the **sixth
+stage of the shipped chapter-8 model**: forward / backward / left / right 1.3 / 0.6 / 9.2 / 3.2 cm
+(thesis 0.05 / 3.12 / 6.02 / 5.86 cm), the side steps landing −3.0 / −0.2 cm (left walk, left /
+right foot) and −1.0 / +0.3 cm (right walk) along the facing direction, chapter 9's four walks
+all succeeding; it side-steps more slowly (0.79 and 0.86 m in 10 s, 1.28 and 1.20 m before).
 """
 
 from __future__ import annotations

@@ -71,6 +71,10 @@ cites). The one-step model here is the upright model trained as the thesis train
   3.4–3.5 s after the release, 2 steps, 0.12–0.15 m of drift. A fifth stage adds the soles'
   placement error to the loss (:mod:`adherent_lite.mann.closed_loop`, for the side-stepping):
   standing from rest it no longer moves, and after walking it drifts 0.08–0.17 m with 2–3 steps.
+  A sixth adds the base displacement error the support sole implies (weight 0.5, the drift term of
+  :mod:`adherent_lite.mann.closed_loop`): from rest it still does not move; after forward,
+  backward and left walking it drifts 0.19, 0.09 and 0.06 m with 3, 2 and 0 steps and is at rest
+  within 2.9 s.
 """
 
 from __future__ import annotations

@@ -34,15 +34,29 @@ c_f 0.6 (nominal joystick plan): maximum CoM error 2.3 / 6.4 cm without, 0.5 / 0
 DCM error 1.7 / 4.1 cm without, 1.6 / 1.8 cm with.
 
 **Walking height** (:attr:`Gains.com_lowering`, ours). The CoM reference starts at the measured
-standing CoM and is lowered by 3 cm during the first second (a smooth C¹ ramp with its velocity as
+standing CoM and is lowered by 2 cm during the first second (a smooth C¹ ramp with its velocity as
 feed-forward), and the LIP of the DCM plan uses the lowered height. Without it the MANN's human step
 (17 cm from foot to foot at c_f = 0.6, as the thesis' 16.8 cm of Table 6.2; a swing foot moves twice
-that) nearly straightens the trailing knee while the CoM is held at the standing height: measured
-on a MANN forward walk at c_v 0.5, c_f 0.6, the stance knee reached −4.7° (straight is 0°, the limit
-+4°) and the QP turned infeasible at 8.8 s, the fourth step; with the 3 cm (or 6 cm) lowering the
-same walk takes 12 steps in 20 s (11 in 18 s) with DCM error ≤ 2.5 cm and CoM error ≤ 1.2 cm. The
-thesis keeps the CoM height constant (Eq. 6.1.12b) and does not say at which height; ours starts
-from s̄₀ of chapter 6, knees bent 30°.
+that) nearly straightens the trailing knee while the CoM is held at the standing height; lowered
+too far, the stance ankle sits at its −35° pitch limit (the shank leans over the flat foot). Seven
+walks (forward 18 s, left 21 s, backward 20 s, right 22 s, a mixed script with a turn 22 s, crouched
+forward 26 s, upright → crouched → upright 26 s; c_v 0.5, c_f 0.6, the shipped MANNs):
+
+======== ============================================ ======================================
+lowering walks that succeed                             ankle at its limit (forward / mixed)
+======== ============================================ ======================================
+0        4 / 7 (left, right, mixed: QP infeasible,    0 % / 0 %
+         the stance knee at its +4° limit)
+1.5 cm   7 / 7                                        1 % / 10 %
+2 cm     7 / 7                                        12 % / 23 %
+3 cm     6 / 7 (mixed: QP infeasible at 13.5 s)       57 % / 72 %
+======== ============================================ ======================================
+
+2 cm is the default: with 1.5 cm, chapter 9's 29 s left walk with the chapter-8 model of the
+sixth fine-tuning stage had a 2.5 cm CoM error transient at 19.8 s (1.1 cm with 2 cm). (3 cm was
+the default before; an earlier model's forward walk had needed it.) The thesis keeps the
+CoM height constant (Eq. 6.1.12b) and does not say at which height; ours starts from s̄₀ of
+chapter 6, knees bent 30°.
 """
 
 from __future__ import annotations
@@ -94,8 +108,9 @@ class Gains:
     after the release reached the robot. Its weight now returns along a smooth step
     (:meth:`WalkingController.torso_share`). Measured on that walk released at 9, 10, 11, 12 and
     13 s: switched at once, all five failed 0.5–4 s after the release, with at most one upright
-    step; returning over 1 s, all five still failed; over 1.5, 2 and 3 s all five walked on upright
-    (4–5 steps each, to the end of the run).
+    step; returning over 1 s, four of five still failed; over 1.5, 2 and 3 s all five walked on
+    upright (4–5 steps each, to the end of the run). (Measured with the 2 cm walking height; with
+    the earlier 3 cm, the same, except that all five failed with 1 s.)
     """
 
     dcm: float = 1.1
@@ -104,7 +119,7 @@ class Gains:
     zmp_filter: float = 0.1
     swing_height: float = 0.025
     apex_ratio: float = 0.4
-    com_lowering: float = 0.03
+    com_lowering: float = 0.02
     lowering_time: float = 1.0
     torso_return: float = 2.0
 

@@ -42,7 +42,9 @@ CROUCH_HEIGHT_SHARE = 0.5
 constant height). Measured with the chapter-10 model, crouched forward walking (button at 3 s, 26 s):
 following all of it (its crouch lowers the head 19.5 cm, deeper than the data's 16.8 cm) the QP
 became infeasible at 4.6 s, in the descent; half of it walked 13 crouched steps with the controlled
-head 21 cm lower than upright; none of it walked too, but the head only 4.6 cm lower (leaning)."""
+head 21 cm lower than upright; none of it walked too, but the head only 4.6 cm lower (leaning).
+(Measured with the 3 cm walking height of :class:`~adherent_lite.walking.controller.Gains` then;
+with today's 2 cm and the gradual torso return: half, 20 cm; none, 3.2 cm.)"""
 
 __all__ = ["WalkingResult", "WalkingSource", "simulate_walking", "walking_source", "walking_success",
            "FOOTSTEP_SOURCES"]
