@@ -40,7 +40,8 @@ feed-forward), and the LIP of the DCM plan uses the lowered height. Without it t
 that) nearly straightens the trailing knee while the CoM is held at the standing height; lowered
 too far, the stance ankle sits at its −35° pitch limit (the shank leans over the flat foot). Seven
 walks (forward 18 s, left 21 s, backward 20 s, right 22 s, a mixed script with a turn 22 s, crouched
-forward 26 s, upright → crouched → upright 26 s; c_v 0.5, c_f 0.6, the shipped MANNs):
+forward 26 s, upright → crouched → upright 26 s; c_v 0.5, c_f 0.6, the crouching MANN and the
+chapter-8 MANN of the fifth fine-tuning stage):
 
 ======== ============================================ ======================================
 lowering walks that succeed                             ankle at its limit (forward / mixed)
