@@ -113,10 +113,14 @@ class ClosedLoop:
         from adherent_lite.mann.features import CURRENT
 
         starts = np.asarray(starts, int)
-        V = self.layout.points(self.dataset.X[starts, self.layout.x["V"]].astype(np.float64))
+        V = self._velocities(starts)
         now, ahead = np.hypot(V[:, CURRENT, 0], V[:, CURRENT, 1]), np.hypot(V[:, -1, 0], V[:, -1, 1])
         slow, fast = np.minimum(now, ahead), np.maximum(now, ahead)
         return starts[(slow < as_real(still, "still", low=0.0)) & (fast > as_real(moving, "moving", low=0.0))]
+
+    def _velocities(self, rows: np.ndarray) -> np.ndarray:
+        """(N, 12, 2) the recorded window velocities V of ``rows`` (local frame L), float64."""
+        return self.layout.points(self.dataset.X[rows, self.layout.x["V"]].astype(np.float64))
 
     def sideways(self, starts: np.ndarray, moving: float = 0.1) -> np.ndarray:
         """The ``starts`` whose row side-steps: the recorded ground velocity now, in the local frame L,
@@ -126,7 +130,7 @@ class ClosedLoop:
         from adherent_lite.mann.features import CURRENT
 
         starts = np.asarray(starts, int)
-        V = self.layout.points(self.dataset.X[starts, self.layout.x["V"]].astype(np.float64))[:, CURRENT]
+        V = self._velocities(starts)[:, CURRENT]
         fast = np.hypot(V[:, 0], V[:, 1]) > as_real(moving, "moving", low=0.0)
         return starts[fast & (np.abs(V[:, 1]) > np.abs(V[:, 0]))]
 
@@ -175,15 +179,17 @@ class ClosedLoop:
             J[k, :3], J[k, 3:] = (kin.jacobian(f)[:3, 6:] for f in ("l_sole", "r_sole"))
         return torch.from_numpy(J.astype(np.float32))
 
-    def foot_error(self, model: MANN, pred: torch.Tensor, rows: np.ndarray) -> torch.Tensor:
+    def foot_error(self, model: MANN, pred: torch.Tensor, rows: np.ndarray, J=None) -> torch.Tensor:
         """Mean squared foot-placement error [cm²] of z-scored predictions ``pred`` (N, m) against
         the recording at ``rows``: J (ŝ − s), the soles' displacement in the base frame to first
         order (:meth:`foot_jacobians`), averaged over both soles and x, y, z. The kinematically
         feasible base moves with the stance sole, so this is what the generated base path feels
-        of a joint error; the plain MSE weighs every output alike."""
+        of a joint error; the plain MSE weighs every output alike. ``J``: :meth:`foot_jacobians`
+        of ``rows`` when already computed."""
         s_hat = self._joints(model, pred)
         s = torch.from_numpy(self.dataset.Y[np.asarray(rows, int)][:, self.layout.y["s"]].astype(np.float32))
-        e = torch.einsum("nij,nj->ni", self.foot_jacobians(rows), s_hat - s) * 100.0
+        J = self.foot_jacobians(rows) if J is None else J
+        e = torch.einsum("nij,nj->ni", J, s_hat - s) * 100.0
         return torch.mean(e ** 2)
 
     def _joints(self, model: MANN, pred: torch.Tensor) -> torch.Tensor:
@@ -192,18 +198,18 @@ class ClosedLoop:
         return pred[:, cols] * model.y_std[cols] + model.y_mean[cols]
 
     def support_motion_error(self, s_hat: torch.Tensor, s_hat_prev: torch.Tensor, rows: np.ndarray,
-                             prev_rows: np.ndarray, feet) -> torch.Tensor:
+                             prev_rows: np.ndarray, feet, J=None) -> torch.Tensor:
         """(N, 3) [cm]: how much further the support sole of each sequence (``feet``, "left"/"right",
         the generators' support feet) moves relative to the base from the previous frame with the
         generated joints (``s_hat_prev`` → ``s_hat``) than in the recording (``prev_rows`` →
         ``rows``), to first order (J of :meth:`foot_jacobians`). The feasible base moves by minus
         that motion, so its sum over a rollout is the error of the generated base displacement:
-        the side-stepping drift that the per-frame :meth:`foot_error` leaves."""
+        the side-stepping drift that the per-frame :meth:`foot_error` leaves. ``J`` as there."""
         Y = self.dataset.Y
         s_cols = self.layout.y["s"]
         ds_rec = torch.from_numpy((Y[np.asarray(rows, int)][:, s_cols] - Y[np.asarray(prev_rows, int)][:, s_cols])
                                   .astype(np.float32))
-        J = self.foot_jacobians(rows)
+        J = self.foot_jacobians(rows) if J is None else J
         pick = torch.tensor([0 if f == "left" else 3 for f in feet])[:, None] + torch.arange(3)
         J_f = torch.gather(J, 1, pick[:, :, None].expand(-1, -1, J.shape[2]))
         return torch.einsum("nij,nj->ni", J_f, (s_hat - s_hat_prev) - ds_rec) * 100.0
@@ -234,11 +240,12 @@ class ClosedLoop:
                 xt[:, xc] = pred[:, yc] * scale + offset
             pred = model(xt)
             total = total + torch.mean((pred - y[rows[:, t]]) ** 2)
+            J = self.foot_jacobians(rows[:, t]) if self.foot_weight > 0 or self.drift_weight > 0 else None
             if self.foot_weight > 0:
-                total = total + self.foot_weight * self.foot_error(model, pred, rows[:, t])
+                total = total + self.foot_weight * self.foot_error(model, pred, rows[:, t], J)
             if self.drift_weight > 0:
                 s_now = self._joints(model, pred)
-                drift = drift + self.support_motion_error(s_now, s_prev, rows[:, t], rows[:, t - 1], feet)
+                drift = drift + self.support_motion_error(s_now, s_prev, rows[:, t], rows[:, t - 1], feet, J)
                 s_prev = s_now
             outputs = (pred.detach() * model.y_std + model.y_mean).double().numpy()
             for gen, out in zip(gens, outputs):
