@@ -26,11 +26,14 @@ are rotated into L with one product; Ψ blends all blocks at once; one forward-k
 frame gives the sole vertices, the chest (facing direction) and the head; the network runs through
 :class:`~adherent_lite.mann.model.SamplePredictor` (float32 numpy ``sgemv``: the three expert
 products of the upright network take ~0.07 ms, against ~0.2 ms through torch's kernels for one
-row). Measured in one run on a quiet 2-core machine, the generators taking turns of 25 steps:
-upright model, stick held 0.38 ms against 0.68 ms with the network through its modules, stick
-moving 0.50 against 0.81 ms (the moving stick adds the desired path's 513-point arc length and its
-blending, ~0.1 ms); crouching model (K = 8, 12.9 MB of weights) 0.46 and 0.60 ms; the network alone
-0.19 ms (z-scoring included) against 0.40 ms through the modules and 0.33 ms as ``torch.jit``.
+row). Measured on a 2-core machine, the generators taking turns of 25 steps, two runs (2026-12-24):
+upright model, stick held 0.17 ms against 0.24 ms with the network through its modules, stick moving
+0.22 against 0.31 ms (the moving stick adds the desired path's 513-point arc length and its blending);
+crouching model (K = 8, 12.9 MB of weights) 0.26 and 0.31 ms held and moving; the network alone 0.10 ms
+through ``SamplePredictor`` (z-scoring included), 0.14 ms as ``BlendedLinear`` modules, 0.11 ms as
+``torch.jit``. A third run with two niced trainings on the cores gave the same figures. Hosts differ:
+the machines of two earlier sessions measured the upright step at 0.38–0.49 ms held and 0.50–0.65 ms
+moving with the same step.
 Thesis §5.5.1 reports ~3 ms per prediction on a 9th-gen i7.
 
 Run: ``python benchmarks/bench_mann.py [--steps 400]`` (uses the shipped weights when present,

@@ -55,6 +55,10 @@ stage of the shipped chapter-8 model**: forward / backward / left / right 1.3 / 
 (thesis 0.05 / 3.12 / 6.02 / 5.86 cm), the side steps landing −3.0 / −0.2 cm (left walk, left /
 right foot) and −1.0 / +0.3 cm (right walk) along the facing direction, chapter 9's four walks
 all succeeding; it side-steps more slowly (0.79 and 0.86 m in 10 s, 1.28 and 1.20 m before).
+A seventh stage of the same settings (400 more updates from it, seed 1) went on trading speed for
+drift: forward / backward / left / right 1.8 / 1.7 / 8.1 / 8.8, 2.7 / 2.3 / 4.4 / 7.5, 2.6 / 1.1 /
+3.9 / 5.3 cm at updates 100, 200, 300, left walking 0.82, 0.54, 0.49 m in 10 s; at 400 it no longer
+started to walk left (one footstep). Not shipped.
 """
 
 from __future__ import annotations
