@@ -14,7 +14,8 @@ import os
 from pathlib import Path
 
 from adherent_lite.mocap.adherent_log import adherent_dataset_files, read_adherent_log, write_adherent_log
-from adherent_lite.mocap.bvh import BVHError, read_bvh, write_bvh
+from adherent_lite.mocap.bvh import BVHError, read_bvh
+from adherent_lite.mocap.bvh_writer import write_bvh
 from adherent_lite.mocap.clips import read_mocap_clip
 from adherent_lite.mocap.mirror import mirror_motion
 from adherent_lite.mocap.motion import HumanMotion

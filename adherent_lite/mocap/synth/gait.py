@@ -190,7 +190,7 @@ class Gait:
     # --- the schedule ----------------------------------------------------------------------------
     def run(self) -> None:
         """Walk the whole clip: schedule every step and fill the per-frame arrays."""
-        sk, fps, n = self.sk, self.fps, self.n
+        fps, n = self.fps, self.n
         w0 = STEP_WIDTH * self.k
         feet = [self.standing_target(0, 0, w0), self.standing_target(1, 0, w0)]
         t, T_end = 0.0, (n - 1) / fps

@@ -184,7 +184,7 @@ class SynthClip:
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write ``path`` (.bvh) and its sidecar ``path.with_suffix('.json')`` (gait facts)."""
-        from adherent_lite.mocap.bvh import write_bvh
+        from adherent_lite.mocap.bvh_writer import write_bvh
 
         path = Path(path)
         write_bvh(path, self.motion)
