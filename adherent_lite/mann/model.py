@@ -65,6 +65,16 @@ INPUT_SIZE = 137   # Eq. (5.4.1)
 OUTPUT_SIZE = 101  # Eq. (5.4.2)
 
 
+def atomic_torch_save(obj, path: str | os.PathLike) -> Path:
+    """``torch.save`` to a temporary file beside ``path``, then ``os.replace``: a reader (or a
+    resumed run after a kill) never sees a half-written file. Returns the path."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+    return path
+
+
 class BlendedLinear(nn.Module):
     """K expert linear layers blended per sample: y = (Σₖ θₖ Wₖ) x + Σₖ θₖ bₖ (Eq. 5.1.7).
 
@@ -225,12 +235,8 @@ class MANN(nn.Module):
     # -- persistence ------------------------------------------------------------------------------
     def save(self, path: str | os.PathLike, metadata: dict | None = None) -> Path:
         """Write weights, statistics, architecture and ``metadata`` (JSON-like: provenance) atomically."""
-        path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        torch.save({"format": FORMAT, "version": FORMAT_VERSION, "config": self.config,
-                    "state_dict": self.state_dict(), "metadata": dict(metadata or {})}, tmp)
-        os.replace(tmp, path)
-        return path
+        return atomic_torch_save({"format": FORMAT, "version": FORMAT_VERSION, "config": self.config,
+                                  "state_dict": self.state_dict(), "metadata": dict(metadata or {})}, path)
 
     def load_weights(self, path_or_checkpoint) -> None:
         """Load weights saved by :meth:`save` into this model; ValueError when they were saved for

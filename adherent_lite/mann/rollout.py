@@ -29,7 +29,6 @@ a seeded generator; it checkpoints atomically and resumes. ``adherent-lite finet
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -39,7 +38,7 @@ import torch
 
 from adherent_lite.checks import as_count, as_finite_array, as_real, as_rng, int_seed
 from adherent_lite.mann.closed_loop import ClosedLoop
-from adherent_lite.mann.model import MANN
+from adherent_lite.mann.model import MANN, atomic_torch_save
 
 CHECKPOINT = "rollout_checkpoint.pt"
 
@@ -116,12 +115,6 @@ class RolloutHistory:
     train_loss: list = field(default_factory=list)
     val_loss: list = field(default_factory=list)
     wall_time: float = 0.0
-
-
-def _atomic_save(obj, path: Path) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
 
 
 def finetune_rollout(model: MANN, X, Y, starts, steps: int = 30, updates: int = 2000, *, batch_size: int = 64,
@@ -223,7 +216,7 @@ def finetune_rollout(model: MANN, X, Y, starts, steps: int = 30, updates: int = 
                 bar.set_postfix(train=f"{history.train_loss[-1]:.4f}", val=f"{history.val_loss[-1]:.4f}")
                 if ckpt_path is not None:
                     ckpt_path.parent.mkdir(parents=True, exist_ok=True)
-                    _atomic_save({"config": model.config, "steps": steps, "closed_loop": closed_loop is not None,
+                    atomic_torch_save({"config": model.config, "steps": steps, "closed_loop": closed_loop is not None,
                                   "settings": settings, "model": model.state_dict(),
                                   "optimizer": optimizer.state_dict(), "history": asdict(history), "done": done,
                                   "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state()},

@@ -58,7 +58,6 @@ epochs with T_mul = 2, minibatches of 32 random samples, 150 epochs, dropout kee
 from __future__ import annotations
 
 import contextlib
-import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -68,7 +67,7 @@ import torch
 
 from adherent_lite.budget import budget
 from adherent_lite.checks import as_count, as_finite_array, as_real, as_rng, int_seed
-from adherent_lite.mann.model import MANN, check_features
+from adherent_lite.mann.model import MANN, atomic_torch_save, check_features
 
 LR, WEIGHT_DECAY, T_0, T_MULT, BATCH_SIZE = 1e-4, 2.5e-3, 10, 2, 32
 CHECKPOINT = "checkpoint.pt"
@@ -122,12 +121,6 @@ def seeded_torch(seed: int):
             yield
         finally:
             torch.set_num_threads(threads)
-
-
-def _atomic_save(obj, path: Path) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
 
 
 def _fingerprint(X: np.ndarray, Y: np.ndarray) -> list:
@@ -265,7 +258,7 @@ def train_mann(X_train, Y_train, X_val=None, Y_val=None, *, epochs: int | None =
             history.wall_time += time.perf_counter() - start
             if ckpt_path is not None:
                 ckpt_path.parent.mkdir(parents=True, exist_ok=True)
-                _atomic_save({"config": model.config, "data": fingerprint, "model": model.state_dict(),
+                atomic_torch_save({"config": model.config, "data": fingerprint, "model": model.state_dict(),
                               "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
                               "history": asdict(history), "numpy_rng": rng.bit_generator.state,
                               "torch_rng": torch.get_rng_state(), "seed": seed, "recipe": recipe}, ckpt_path)
