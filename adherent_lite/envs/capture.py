@@ -12,6 +12,10 @@ The thesis' training push, 200 N for 0.2 s on the 33 kg iCub, is a 1.21 m/s velo
 :func:`~adherent_lite.envs.evaluation.evaluate_planar_pushes` (2° start, push at 3 s), recording
 where the measured ξ (horizontal) is when the push ends, against the polygon of both soles as they
 were when it started.
+
+How far outside a step sequence can still bring ξ back is :func:`capturable_excursion`, the LIP's
+N-step capturability (Koolen et al. 2012, not in the thesis); :func:`hip_swing_time` is the pace
+that the policy's joint-velocity bound (π rad/s, §4.2.1) sets for a step of a given length.
 """
 
 from __future__ import annotations
@@ -64,6 +68,44 @@ def lip_dcm_jump(magnitude: float, duration: float, mass: float, com_height: flo
     """
     impulse = as_positive(magnitude, "magnitude", allow_zero=True) * as_positive(duration, "duration")
     return impulse / as_positive(mass, "mass") / omega_from_height(com_height, gravity)
+
+
+def capturable_excursion(step_length: float, step_time: float, com_height: float, n_steps: int | None = None,
+                         gravity: float = GRAVITY) -> float:
+    """The largest excursion e [m] of ξ beyond the stance sole's edge that ``n_steps`` steps (None:
+    any number) can still bring back inside a sole, in the LIP with the ZMP held at that edge.
+
+    Each step lasts ``step_time`` T and lands ``step_length`` l (ankle to ankle, along ξ's direction)
+    ahead of the stance ankle, the soles alike. During a step ξ moves away from the ZMP as
+    ξ̇ = ω (ξ − x_ZMP) (Eq. 1.3.25), so the excursion grows by exp(ωT); the landing takes l off it.
+    Landing with ξ on the new sole (e ≤ 0) ends the fall (the ZMP can then be put on ξ). So
+    e_N = (e_{N−1} + l) q with q = exp(−ωT), e_0 = 0:
+
+        e_N = l q (1 − q^N) / (1 − q),      e_∞ = l q / (1 − q).
+
+    >>> round(capturable_excursion(0.3, 0.3, 0.53), 3), round(capturable_excursion(0.3, 0.3, 0.53, n_steps=1), 3)
+    (0.114, 0.083)
+    """
+    length = as_positive(step_length, "step_length")
+    q = np.exp(-omega_from_height(com_height, gravity) * as_positive(step_time, "step_time"))
+    if n_steps is None:
+        return float(length * q / (1.0 - q))
+    return float(length * q * (1.0 - q ** as_count(n_steps, "n_steps")) / (1.0 - q))
+
+
+def hip_swing_time(step_length: float, leg_length: float, max_joint_velocity: float = np.pi) -> float:
+    """Time [s] for the swing hip to turn through 2 asin(l / 2L), the angle between two straight
+    legs of length ``leg_length`` L (hip to ankle) whose ankles are ``step_length`` l apart, at
+    ``max_joint_velocity`` [rad/s] (the policy's action bound, §4.2.1). A pace, not a bound: a
+    pitching pelvis or bending knees change the angle the hip has to turn.
+
+    >>> round(hip_swing_time(0.3, 0.437), 3)
+    0.223
+    """
+    length, leg = as_positive(step_length, "step_length"), as_positive(leg_length, "leg_length")
+    if length >= 2.0 * leg:
+        raise ValueError(f"step_length {length} m is out of reach of two legs of {leg} m")
+    return float(2.0 * np.arcsin(length / (2.0 * leg)) / as_positive(max_joint_velocity, "max_joint_velocity"))
 
 
 @dataclass
