@@ -39,9 +39,9 @@ _EXPORTS = {
     "rbf_kernel": "rewards", "rbf_bandwidth": "rewards", "push_recovery_reward": "rewards",
     "TABLE_4_2": "rewards",
     "evaluate_planar_pushes": "evaluation", "evaluate_random_pushes": "evaluation",
-    "evaluate_thrown_sphere": "evaluation", "evaluate_standing": "evaluation", "run_episode": "evaluation",
+    "evaluate_thrown_sphere": "thrown_sphere", "evaluate_standing": "evaluation", "run_episode": "evaluation",
     "StandingResult": "evaluation",
-    "PlanarPushResult": "evaluation", "RandomPushResult": "evaluation", "ThrownSphereResult": "evaluation",
+    "PlanarPushResult": "evaluation", "RandomPushResult": "evaluation", "ThrownSphereResult": "thrown_sphere",
     "consecutive_withstood": "evaluation",
     "load_pretrained_push_policy": "policies", "ZeroPolicy": "policies", "PushPolicy": "policies",
     "PostureReturnPolicy": "policies", "GaussianActionNoise": "policies",
@@ -49,7 +49,7 @@ _EXPORTS = {
     "as_policy": "evaluation", "record_episode": "recording", "EpisodeRecording": "recording",
     "train_push_recovery": "training", "export_checkpoint": "training", "Curriculum": "curriculum",
     "dcm_excursion": "capture", "DcmExcursion": "capture", "lip_dcm_jump": "capture",
-    "polygon_signed_distance": "capture",
+    "polygon_signed_distance": "capture", "capturable_excursion": "capture", "hip_swing_time": "capture",
 }
 
 __all__ = ["ENV_ID", *_EXPORTS]
