@@ -1,16 +1,16 @@
 """Reinforcement learning for the book (thesis §2.2) and for push recovery (thesis §4.2).
 
 Taught in ``book/05_policy_gradients_ppo.ipynb``; the push-recovery training of
-``book/06_push_recovery.ipynb`` runs its :class:`PPO`. Modules:
-:mod:`~adherent_lite.rl.returns` (returns, GAE), :mod:`~adherent_lite.rl.mdp` (finite MDPs:
-exact Bellman solutions, Monte Carlo, a gridworld), :mod:`~adherent_lite.rl.policies` (Gaussian policy,
-value network), :mod:`~adherent_lite.rl.losses` (REINFORCE to PPO objectives, adaptive KL),
-:mod:`~adherent_lite.rl.ppo` (the PPO update and training loop), with beside it
-:mod:`~adherent_lite.rl.config` (hyperparameters, presets), :mod:`~adherent_lite.rl.rollout`
-(vector environments, batches, episode statistics), :mod:`~adherent_lite.rl.ray_rollout` (the same
-on Ray actors of a cluster; connecting in :mod:`~adherent_lite.rl.cluster`, optional extra
-``[cluster]``) and :mod:`~adherent_lite.rl.checkpoint`
-(CSV logs, checkpoints); :mod:`~adherent_lite.rl.experiments` runs the chapter's Pendulum curves.
+``book/06_push_recovery.ipynb`` runs its :class:`PPO`. Modules: :mod:`~adherent_lite.rl.returns`
+(returns, GAE), :mod:`~adherent_lite.rl.mdp` (finite MDPs: exact Bellman solutions, Monte Carlo),
+:mod:`~adherent_lite.rl.gridworld_mdp` (the chapter's toy MDP), :mod:`~adherent_lite.rl.policies`
+(Gaussian policy, value network), :mod:`~adherent_lite.rl.losses` (REINFORCE to PPO objectives,
+adaptive KL), :mod:`~adherent_lite.rl.ppo` (the PPO update and training loop), with beside it
+:mod:`~adherent_lite.rl.config` (hyperparameters, presets), :mod:`~adherent_lite.rl.rollout` (vector
+environments, batches, episode statistics), :mod:`~adherent_lite.rl.ray_rollout` (the same on Ray
+actors of a cluster; connecting in :mod:`~adherent_lite.rl.cluster`, optional extra ``[cluster]``) and
+:mod:`~adherent_lite.rl.checkpoint` (CSV logs, checkpoints); :mod:`~adherent_lite.rl.experiments` runs
+the chapter's Pendulum curves.
 Importing this package imports torch.
 
 >>> from adherent_lite.rl import PPO, gae
@@ -34,13 +34,12 @@ from adherent_lite.rl.losses import (
     update_kl_coef,
     value_loss,
 )
+from adherent_lite.rl.gridworld_mdp import GridWorld, gridworld
 from adherent_lite.rl.mdp import (
     FiniteMDP,
-    GridWorld,
     action_values,
     advantages,
     greedy_policy,
-    gridworld,
     monte_carlo_values,
     policy_evaluation,
     sample_episode,

@@ -14,8 +14,8 @@ A stochastic policy is a row-stochastic array ``pi[s, a] = pi(a | s)`` (Eq. 2.2.
 * :func:`monte_carlo_values` estimates V^pi(s) = E[G | s_0 = s] (Eq. 2.2.14) by averaging sampled
   returns (Eq. 2.2.13), the model-free counterpart of the exact solution; :func:`sample_episode`
   is the agent-environment loop of Fig. 2.5 on such an MDP.
-* :func:`gridworld` builds the chapter's toy problem: a grid with walls, slippery moves, a goal and
-  traps.
+* :func:`~adherent_lite.rl.gridworld_mdp.gridworld` builds the chapter's toy problem: a grid with
+  walls, slippery moves, a goal and traps.
 
 Terminal states (Eq. 2.2.12) are absorbing with zero reward; their value is 0.
 
@@ -34,10 +34,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from adherent_lite.checks import as_count, as_finite_array, as_real, as_rng
-
-ACTION_NAMES = ("up", "right", "down", "left")
-"""Actions of :func:`gridworld`, in order."""
-_MOVES = ((-1, 0), (0, 1), (1, 0), (0, -1))
 
 
 @dataclass(frozen=True)
@@ -298,76 +294,3 @@ def monte_carlo_values(mdp: FiniteMDP, pi, n_episodes: int = 1000, seed=None, ma
     V[starts] = G.mean(axis=1)
     se[starts] = G.std(axis=1, ddof=1) / np.sqrt(n_episodes)
     return MonteCarloEstimate(V=V, stderr=se, n_episodes=n_episodes)
-
-
-@dataclass
-class GridWorld:
-    """A gridworld MDP plus its layout: ``cells[s]`` is the (row, col) of state s."""
-
-    mdp: FiniteMDP
-    shape: tuple[int, int]
-    cells: tuple[tuple[int, int], ...]
-    walls: frozenset
-
-    def as_grid(self, x) -> np.ndarray:
-        """Per-state values on the grid, shape ``shape``, NaN on walls (NaN entries of ``x`` are kept)."""
-        x = np.asarray(x, dtype=float)
-        if x.shape != (self.mdp.n_states,):
-            raise ValueError(f"x must have one entry per state ({self.mdp.n_states}); got {x.shape}")
-        out = np.full(self.shape, np.nan)
-        for s, (i, j) in enumerate(self.cells):
-            out[i, j] = x[s]
-        return out
-
-    def state(self, cell) -> int:
-        """The state index of a (row, col) cell."""
-        try:
-            return self.cells.index(tuple(cell))
-        except ValueError:
-            raise ValueError(f"cell {tuple(cell)} is not a free cell of the grid") from None
-
-
-def gridworld(shape=(4, 5), goal=(0, 4), goal_reward: float = 1.0, traps=((1, 4),), trap_reward: float = -1.0,
-              walls=((1, 1), (2, 1)), step_reward: float = -0.04, slip: float = 0.2, gamma: float = 0.95,
-              start=None) -> GridWorld:
-    """A slippery gridworld: move up/right/down/left (``ACTION_NAMES``) on a grid with walls.
-
-    The intended move happens with probability ``1 - slip``; otherwise the agent slides to one of
-    the two perpendicular directions (``slip / 2`` each). Moving into a wall or off the grid leaves
-    the agent in place. Every move costs ``step_reward``; entering the goal adds ``goal_reward`` and
-    entering a trap ``trap_reward``; both are terminal (absorbing, zero reward after). Episodes start
-    in ``start`` (a cell) or uniformly over the free non-terminal cells.
-
-    >>> g = gridworld()
-    >>> g.mdp.n_states, g.mdp.n_actions
-    (18, 4)
-    """
-    rows, cols = (as_count(n, "shape") for n in shape)
-    walls = frozenset(tuple(w) for w in walls)
-    slip = as_real(slip, "slip", 0.0, 1.0)
-    cells = tuple((i, j) for i in range(rows) for j in range(cols) if (i, j) not in walls)
-    index = {c: s for s, c in enumerate(cells)}
-    for name, c in [("goal", goal)] + [("traps", t) for t in traps] + ([("start", start)] if start is not None else []):
-        if tuple(c) not in index:
-            raise ValueError(f"{name} cell {tuple(c)} must be a free cell inside the {rows}x{cols} grid")
-    ends = {tuple(goal): float(goal_reward), **{tuple(t): float(trap_reward) for t in traps}}
-    S, A = len(cells), len(_MOVES)
-    P = np.zeros((S, A, S))
-    R = np.zeros((S, A, S))
-    terminal = np.array([c in ends for c in cells])
-    for s, (i, j) in enumerate(cells):
-        if terminal[s]:
-            P[s, :, s] = 1.0
-            continue
-        for a in range(A):
-            for d, p in ((a, 1.0 - slip), ((a + 1) % 4, slip / 2), ((a + 3) % 4, slip / 2)):
-                ni, nj = i + _MOVES[d][0], j + _MOVES[d][1]
-                target = index.get((ni, nj), s)
-                P[s, a, target] += p
-        R[s] = step_reward + np.array([ends.get(c, 0.0) for c in cells])[None, :]
-    rho0 = None
-    if start is not None:
-        rho0 = np.zeros(S)
-        rho0[index[tuple(start)]] = 1.0
-    mdp = FiniteMDP(P=P, R=R, gamma=gamma, rho0=rho0, terminal=terminal)
-    return GridWorld(mdp=mdp, shape=(rows, cols), cells=cells, walls=walls)
