@@ -155,7 +155,8 @@ def export_checkpoint(checkpoint_path, out_dir, env_kwargs: dict | None = None) 
     ``train_info.json`` (steps, iterations, summed iteration wall time, seed, settings). No
     environment is built. ``env_kwargs`` (not stored in checkpoints) is recorded in the info as given.
     """
-    from adherent_lite.rl.checkpoint import atomic_write_bytes, read_state, write_history_csv
+    from adherent_lite.atomic_files import atomic_write_bytes
+    from adherent_lite.rl.checkpoint import read_state, write_history_csv
     from adherent_lite.rl.policies import RunningMeanStd
 
     src = Path(checkpoint_path)

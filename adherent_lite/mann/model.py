@@ -57,22 +57,13 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from adherent_lite.atomic_files import atomic_torch_save
 from adherent_lite.checks import as_count, as_finite_array, as_real
 
 FORMAT = "adherent_lite.mann"
 FORMAT_VERSION = 1
 INPUT_SIZE = 137   # Eq. (5.4.1)
 OUTPUT_SIZE = 101  # Eq. (5.4.2)
-
-
-def atomic_torch_save(obj, path: str | os.PathLike) -> Path:
-    """``torch.save`` to a temporary file beside ``path``, then ``os.replace``: a reader (or a
-    resumed run after a kill) never sees a half-written file. Returns the path."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
-    return path
 
 
 class BlendedLinear(nn.Module):

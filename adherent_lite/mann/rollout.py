@@ -36,9 +36,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from adherent_lite.atomic_files import atomic_torch_save
 from adherent_lite.checks import as_count, as_finite_array, as_real, as_rng, int_seed
 from adherent_lite.mann.closed_loop import ClosedLoop
-from adherent_lite.mann.model import MANN, atomic_torch_save
+from adherent_lite.mann.model import MANN
 
 CHECKPOINT = "rollout_checkpoint.pt"
 

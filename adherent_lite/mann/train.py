@@ -65,9 +65,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from adherent_lite.atomic_files import atomic_torch_save
 from adherent_lite.budget import budget
 from adherent_lite.checks import as_count, as_finite_array, as_real, as_rng, int_seed
-from adherent_lite.mann.model import MANN, atomic_torch_save, check_features
+from adherent_lite.mann.model import MANN, check_features
 
 LR, WEIGHT_DECAY, T_0, T_MULT, BATCH_SIZE = 1e-4, 2.5e-3, 10, 2, 32
 CHECKPOINT = "checkpoint.pt"

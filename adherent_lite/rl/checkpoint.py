@@ -17,19 +17,10 @@ from pathlib import Path
 
 import torch
 
+from adherent_lite.atomic_files import atomic_torch_save, atomic_write_bytes
+
 FORMAT = "adherent_lite.rl.PPO/1"
 """The ``"format"`` entry of every PPO checkpoint (checked by :func:`read_state`)."""
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` (creating its folder) through a temporary file and ``os.replace``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def write_history_csv(history: list[dict], path: str | os.PathLike) -> None:
@@ -46,11 +37,7 @@ def write_history_csv(history: list[dict], path: str | os.PathLike) -> None:
 
 def save_state(state: dict, path: str | os.PathLike) -> Path:
     """Write a checkpoint dict to ``path`` atomically with ``torch.save``; returns the path."""
-    data = io.BytesIO()
-    torch.save(state, data)
-    path = Path(path)
-    atomic_write_bytes(path, data.getvalue())
-    return path
+    return atomic_torch_save(state, path)
 
 
 def read_state(path: str | os.PathLike) -> dict:
