@@ -92,6 +92,8 @@ DELEGATED = {
     "train-mann": ("adherent_lite.mann.train", "train_mann_main", "train the MANN trajectory generator (thesis §5.5)"),
     "finetune-mann": ("adherent_lite.mann.rollout", "finetune_mann_main",
                       "fine-tune a MANN on its own joint-state rollouts (multi-step loss, ours)"),
+    "search-recovery": ("adherent_lite.envs.recovery_grid", "search_recovery_main",
+                        "search the simulator for recoveries from planar pushes (sampling MPC; a feasibility measurement)"),
 }
 
 

@@ -265,6 +265,52 @@ def test_seeding_reproduces_trajectories():
     b.close()
 
 
+def test_snapshots_replay_the_same_future():
+    """save_state / restore_state with randomization, a pending push and an actuation delay line."""
+    env = PushRecoveryEnv(joint_position_std=0.0, joint_velocity_std=0.0, initial_clearance=0.0,
+                          delay_range=(0.01, 0.02))
+    pushes = [Push(0.3, 0.2, (60.0, 20.0, 0.0), "root_link")]
+    rng = np.random.default_rng(3)
+    before, after, other = (rng.uniform(-0.3, 0.3, (n, 23)) for n in (10, 20, 20))
+
+    def future(actions):
+        obs, rewards = [], []
+        for a in actions:
+            o, r, terminated, truncated, info = env.step(a)
+            obs.append(o)
+            rewards.append(r)
+            assert not terminated
+        return np.array(obs), np.array(rewards), info["time"]
+
+    env.reset(seed=4, options={"pushes": pushes})
+    assert env.reset(seed=4, options={"pushes": pushes})[1]["delay"] > 0
+    future(before)
+    snap = env.save_state()
+    original = future(after)
+    replays = []
+    for _ in range(2):
+        obs = env.restore_state(snap)
+        assert env.time == pytest.approx(0.4) and obs.shape == (62,)
+        replays.append(future(after))
+        future(other)
+    np.testing.assert_array_equal(replays[0][0], replays[1][0])
+    np.testing.assert_array_equal(replays[0][1], replays[1][1])
+    np.testing.assert_allclose(replays[0][0], original[0], rtol=0, atol=1e-4)
+    np.testing.assert_allclose(replays[0][1], original[1], rtol=1e-5)
+    env.discard_state(snap)
+    with pytest.raises(TypeError, match="EnvSnapshot"):
+        env.restore_state(snap.sim)
+    snap = env.save_state()
+    env.reset(seed=5)
+    with pytest.raises(ValueError, match="valid until the next reset"):
+        env.restore_state(snap)
+    fresh = PushRecoveryEnv()
+    with pytest.raises(RuntimeError, match="running episode"):
+        fresh.save_state()
+    fresh.close()
+    env.close()
+
+
 def test_actuation_delay_holds_back_the_references():
     """With a 40 ms delay the first agent step's references never reach the PD; with none they do."""
     moved = {}

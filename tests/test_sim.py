@@ -99,6 +99,47 @@ def test_same_inputs_same_trajectory():
         np.testing.assert_array_equal(x, z)
 
 
+def test_a_restored_snapshot_repeats_the_original_future_exactly():
+    sim = ICubSim()
+    try:
+        s0 = postural_configuration(sim.robot)
+        sim.reset(joint_positions=s0, clearance=0.01)
+        sim.set_joint_references(s0)
+        sim.apply_force("chest", [0.0, 30.0, 0.0], 0.1, start=0.2)
+        sim.step(250)  # the push is under way: the pending force is part of the snapshot
+        snap = sim.save_state()
+        bent = s0.copy()
+        bent[sim.robot.joint_indices("legs")] += 0.05
+        sim.set_joint_references(bent)
+        sim.step(300)
+        first = sim.state(), sim.joint_torques(), sim.foot_wrenches()["left"], sim.time
+        sim.set_joint_references(s0)  # a different future in between
+        sim.apply_force("root_link", [80.0, 0.0, 0.0], 0.05)
+        sim.step(100)
+        futures = []
+        for _ in range(2):
+            sim.restore_state(snap)
+            assert sim.time == pytest.approx(0.25)
+            sim.set_joint_references(bent)
+            sim.step(300)
+            futures.append((*sim.state(), sim.joint_torques(), sim.foot_wrenches()["left"]))
+            sim.set_joint_references(s0)  # and yet another future in between
+            sim.step(50)
+        # Restored futures are identical; PyBullet's restoreState differs from the original run by ~1e-9.
+        for x, y, z in zip(futures[0], futures[1], [*first[0], *first[1:3]]):
+            np.testing.assert_array_equal(x, y)
+            np.testing.assert_allclose(x, z, rtol=0, atol=1e-6)
+        sim.discard_state(snap)
+        with pytest.raises(TypeError, match="SimSnapshot"):
+            sim.restore_state("state 3")
+        snap = sim.save_state()
+        sim.reset(joint_positions=s0)
+        with pytest.raises(ValueError, match="valid until the next reset"):
+            sim.restore_state(snap)
+    finally:
+        sim.close()
+
+
 def test_reset_to_a_given_base_pose_and_a_fall_is_detected():
     sim = ICubSim()
     s0 = postural_configuration(sim.robot)

@@ -18,6 +18,10 @@ pinocchio are imported only when an environment is built)::
 * :mod:`adherent_lite.envs.training` — PPO training with the Table 4.3 preset (logs, checkpoints, resume).
 * :mod:`adherent_lite.envs.curriculum` — an adaptive difficulty curriculum for training (ours).
 * :mod:`adherent_lite.envs.plots` — learning curves, reward components, success maps (Figs. 4.2-4.6).
+* :mod:`adherent_lite.envs.capture` — LIP capturability of the measured pushes (ours).
+* :mod:`adherent_lite.envs.recovery_search` — searching the simulator itself for a recovering motion
+  (cross-entropy planning, open loop or receding horizon; ours), and
+  :mod:`adherent_lite.envs.recovery_grid` — the same over the planar-push grid, resumable.
 """
 
 from __future__ import annotations
@@ -50,6 +54,9 @@ _EXPORTS = {
     "train_push_recovery": "training", "export_checkpoint": "training", "Curriculum": "curriculum",
     "dcm_excursion": "capture", "DcmExcursion": "capture", "lip_dcm_jump": "capture",
     "polygon_signed_distance": "capture", "capturable_excursion": "capture", "hip_swing_time": "capture",
+    "EnvSnapshot": "push_recovery", "CEMSettings": "recovery_search", "search_recovery": "recovery_search",
+    "receding_horizon_recovery": "recovery_search", "searched_recovery_grid": "recovery_grid",
+    "load_searched_recoveries": "recovery_grid",
 }
 
 __all__ = ["ENV_ID", *_EXPORTS]

@@ -60,11 +60,25 @@ from adherent_lite.envs.observation import N_CONTROLLED, normalize_unchecked, ob
 from adherent_lite.envs.pushes import PUSH_LINKS, Push, sample_push_schedule, uniform_sphere
 from adherent_lite.kinematics import Kinematics
 from adherent_lite.sim import ICubSim
+from adherent_lite.sim.icub_sim import SimSnapshot
 from adherent_lite.sim.world import GROUND_HALF_EXTENTS, PHYSICS_DT, quiet_output
 
 __all__ = ["PushRecoveryEnv", "PushRecoveryConfig", "Push", "sample_push_schedule", "uniform_sphere",
            "postural_configuration", "POSTURAL", "DEFAULT_GAINS", "PUSH_LINKS", "ACTION_REPEAT", "AGENT_DT",
            "PHYSICS_DT", "MAX_JOINT_VELOCITY", "GROUND_HALF_EXTENTS", "quiet_output"]
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvSnapshot:
+    """A saved instant of a :class:`PushRecoveryEnv` episode (see :meth:`PushRecoveryEnv.save_state`)."""
+
+    sim: SimSnapshot
+    s_ref: np.ndarray
+    ref_history: np.ndarray
+    vel_history: np.ndarray
+    agent_step: int
+    tau_abs: np.ndarray
+    action: np.ndarray
 
 
 class PushRecoveryEnv(gym.Env):
@@ -247,6 +261,37 @@ class PushRecoveryEnv(gym.Env):
     def time(self) -> float:
         """Simulated time since reset (s)."""
         return self.sim.time
+
+    def save_state(self) -> EnvSnapshot:
+        """Save this instant of the episode (simulator and the environment's own memory).
+
+        :meth:`restore_state` goes back to it: every future restored from it is the same for the same
+        actions (and matches the run without the restore to ~1e-9, see :meth:`ICubSim.save_state`).
+        Used by searches that try several futures from one state
+        (:mod:`adherent_lite.envs.recovery_search`). Valid until the next ``reset()``.
+        """
+        if not self._episode_ready:
+            raise RuntimeError("save_state() needs a running episode: call reset() first (and not after it ended)")
+        return EnvSnapshot(self.sim.save_state(), self._s_ref.copy(), self._ref_history.copy(),
+                           self._vel_history.copy(), self._agent_step, self._tau_abs.copy(), self._action.copy())
+
+    def restore_state(self, snapshot: EnvSnapshot) -> np.ndarray:
+        """Go back to a :meth:`save_state` instant of the current episode; returns its observation."""
+        if not isinstance(snapshot, EnvSnapshot):
+            raise TypeError(f"snapshot must be an EnvSnapshot from save_state(); got {type(snapshot).__name__}")
+        self.sim.restore_state(snapshot.sim)
+        self._s_ref, self._ref_history, self._vel_history = (
+            x.copy() for x in (snapshot.s_ref, snapshot.ref_history, snapshot.vel_history))
+        self._agent_step, self._tau_abs, self._action = snapshot.agent_step, snapshot.tau_abs.copy(), snapshot.action.copy()
+        self._episode_ready = True
+        obs, self._measurements = self._observe()
+        return obs
+
+    def discard_state(self, snapshot: EnvSnapshot) -> None:
+        """Free the simulator memory of a snapshot."""
+        if not isinstance(snapshot, EnvSnapshot):
+            raise TypeError(f"snapshot must be an EnvSnapshot from save_state(); got {type(snapshot).__name__}")
+        self.sim.discard_state(snapshot.sim)
 
     def _info(self, breakdown) -> dict:
         t = self.time

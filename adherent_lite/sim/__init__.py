@@ -14,7 +14,7 @@ from __future__ import annotations
 import importlib
 
 _EXPORTS = {
-    "ICubSim": "icub_sim", "UPRIGHT_FACING_X": "icub_sim",
+    "ICubSim": "icub_sim", "UPRIGHT_FACING_X": "icub_sim", "SimSnapshot": "icub_sim",
     "JointControl": "joint_control", "DEFAULT_PD_GAINS": "joint_control", "GROUPS": "joint_control",
     "joint_groups": "joint_control",
     "FootContact": "contacts", "ContactState": "contacts",

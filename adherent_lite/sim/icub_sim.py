@@ -34,12 +34,24 @@ UPRIGHT_FACING_X = np.array([[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]
 """Base orientation of the upright robot facing +x: iCub's ``root_link`` x axis points backwards."""
 
 
-@dataclass
+@dataclass(frozen=True)
 class _Force:
     link: int
     force: tuple
     start: int
     end: int
+
+
+@dataclass(frozen=True)
+class SimSnapshot:
+    """A saved instant of one :class:`ICubSim` episode (see :meth:`ICubSim.save_state`)."""
+
+    state_id: int
+    episode: int
+    physics_step: int
+    references: tuple  # (s_ref, s_dot_ref)
+    forces: tuple
+    controller: tuple
 
 
 class ICubSim:
@@ -71,6 +83,8 @@ class ICubSim:
         self._forces: list[_Force] = []
         self._contacts, self._contacts_step = None, -1
         self.physics_step = 0
+        self.episode = 0
+        """How many times :meth:`reset` ran (snapshots belong to one episode)."""
         rects = [self.robot.sole_rectangle(f) for f in ct.FEET]
         self._sole_corners = [np.c_[r.corners(), np.ones(4)] for r in rects]
         self._kinematics = None
@@ -112,7 +126,40 @@ class ICubSim:
         self._forces = []
         self.physics_step = 0
         self._contacts_step = -1
+        self.episode += 1
         self.controller.reset()
+
+    def save_state(self) -> SimSnapshot:
+        """Save this instant (physics, references, pending forces, joint control) for :meth:`restore_state`.
+
+        Every continuation from a restored snapshot repeats the same future exactly for the same
+        commands, and it matches the run that went on without the restore to about 1e-9 (PyBullet's
+        in-memory ``restoreState`` is not bit-exact; tested). A snapshot is valid until the next
+        :meth:`reset`; :meth:`discard_state` frees its memory.
+        """
+        state_id = self.p.saveState(physicsClientId=self.client)
+        return SimSnapshot(state_id, self.episode, self.physics_step, (self._s_ref.copy(), self._s_dot_ref.copy()),
+                           tuple(self._forces), self.controller.memory())
+
+    def restore_state(self, snapshot: SimSnapshot) -> None:
+        """Go back to the instant saved by :meth:`save_state` in the current episode."""
+        if not isinstance(snapshot, SimSnapshot):
+            raise TypeError(f"snapshot must be a SimSnapshot from save_state(); got {type(snapshot).__name__}")
+        if snapshot.episode != self.episode:
+            raise ValueError(f"the snapshot belongs to episode {snapshot.episode}, this simulator is in episode "
+                             f"{self.episode}: snapshots are valid until the next reset()")
+        self.p.restoreState(snapshot.state_id, physicsClientId=self.client)
+        self.physics_step = snapshot.physics_step
+        self._s_ref, self._s_dot_ref = (x.copy() for x in snapshot.references)
+        self._forces = list(snapshot.forces)
+        self.controller.recall(snapshot.controller)
+        self._contacts_step = -1
+
+    def discard_state(self, snapshot: SimSnapshot) -> None:
+        """Free the memory of a snapshot (it cannot be restored afterwards)."""
+        if not isinstance(snapshot, SimSnapshot):
+            raise TypeError(f"snapshot must be a SimSnapshot from save_state(); got {type(snapshot).__name__}")
+        self.p.removeState(snapshot.state_id, physicsClientId=self.client)
 
     def lowest_sole_point(self, H_base, s) -> float:
         """Height (m) of the lowest corner of the two sole rectangles for base pose ``H_base`` and joints ``s``."""

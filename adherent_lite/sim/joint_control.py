@@ -124,11 +124,29 @@ class JointController:
         self.positions = np.zeros(len(groups))
         self.velocities = np.zeros(len(groups))
         self._fresh = True
+        self._recalled_applied = None
 
     def reset(self) -> None:
         """Forget the previous episode: the first step after a reset reports no motor torque yet."""
         self.torques = np.zeros_like(self.torques)
         self._fresh = True
+        self._recalled_applied = None
+
+    def memory(self) -> tuple:
+        """What this controller carries from one step to the next (for simulator snapshots).
+
+        That includes the torques the motors applied in the latest step, which the next step reports:
+        PyBullet's ``restoreState`` does not restore them.
+        """
+        states = self._p.getJointStates(self._body, self._all, physicsClientId=self._cid)
+        applied = np.fromiter((x[3] for x in states), float, len(states))
+        return self.torques.copy(), self.positions.copy(), self.velocities.copy(), self._fresh, applied
+
+    def recall(self, memory: tuple) -> None:
+        """Go back to a :meth:`memory`."""
+        torques, positions, velocities, self._fresh, applied = memory
+        self.torques, self.positions, self.velocities = torques.copy(), positions.copy(), velocities.copy()
+        self._recalled_applied = applied.copy()
 
     def apply(self, s_ref: np.ndarray, s_dot_ref: np.ndarray) -> None:
         """Read the joint state, set the motor targets and the explicit PD torques for the next step."""
@@ -137,6 +155,8 @@ class JointController:
         q = np.fromiter((x[0] for x in states), float, len(states))
         v = np.fromiter((x[1] for x in states), float, len(states))
         applied = np.fromiter((x[3] for x in states), float, len(states))
+        if self._recalled_applied is not None:
+            applied, self._recalled_applied = self._recalled_applied, None
         self.positions, self.velocities = q, v
         torques = self.torques
         if self._motor_joints:

@@ -1,0 +1,272 @@
+"""Is a push recoverable at all? Searching the simulator itself for a recovering motion (ours, not in the thesis).
+
+A trained policy only shows what its training found. To tell a hard push from an impossible one, this
+module searches the reference-velocity sequences of the push-recovery action space directly, with the
+environment's own simulator as a perfect model (:meth:`PushRecoveryEnv.save_state` /
+:meth:`~PushRecoveryEnv.restore_state`: every candidate future starts from the same instant).
+
+* The search is the **cross-entropy method** (CEM; Rubinstein 1999, de Boer et al. 2005): sample
+  candidate sequences from a diagonal Gaussian, keep the best ``elites``, refit mean and standard
+  deviation to them (with smoothing), repeat. A candidate is a piecewise-linear sequence of the 23
+  reference velocities with a knot every ``knot_steps`` agent steps, clipped to the ±pi rad/s bound
+  of §4.2.1; after the ``horizon`` the velocities are zero (the joint references are held).
+* A candidate's **score** is the time (s) the robot stays up, counted from the search's start until
+  ``horizon + tail`` s; a candidate still up at the end adds ``1 - min(|v_CoM|, 1 m/s)``, so among
+  survivors the calmer ends win (score > ``horizon + tail`` means it stood).
+* :func:`search_recovery` plans once, open loop, from the instant the push starts (it knows the push
+  and the state exactly); :func:`receding_horizon_recovery` replans every ``replan_steps`` from the
+  state actually reached (a sampling-based model-predictive controller with a perfect model).
+
+Both run the §4.3.3 planar-push protocol (exact postural unless ``joint_noise_deg``, friction
+``friction``, success = no link but the feet on the ground ``check_time - push_time`` s after the
+push); until the push a posture-return controller (:data:`PRE_PUSH_GAIN`) holds the robot. They are slow (each candidate is a simulated future) and meant as measurements, not policies.
+
+>>> r = search_recovery(60.0, 0.0, settings=CEMSettings(population=2, elites=1, iterations=1, horizon=0.2),
+...                     push_time=0.1, check_time=0.6, tail=0.2)
+>>> bool(r.success), r.actions.shape
+(True, (5, 23))
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from adherent_lite.checks import as_count, as_positive, as_real, as_rng
+from adherent_lite.envs.config import AGENT_DT, MAX_JOINT_VELOCITY
+from adherent_lite.envs.evaluation import protocol_env
+from adherent_lite.envs.observation import N_CONTROLLED
+from adherent_lite.envs.policies import PostureReturnPolicy
+from adherent_lite.envs.pushes import Push
+
+
+PRE_PUSH_GAIN = 10.0
+"""Gain (1/s) of the posture-return controller that holds the robot until the push (zero action falls
+from some of the protocol's 2 deg initial states before 3 s; this one stood 12 of 12)."""
+
+
+@dataclass(frozen=True)
+class CEMSettings:
+    """Cross-entropy search settings; times in s, velocities in rad/s."""
+
+    population: int = 32
+    elites: int = 6
+    iterations: int = 20
+    horizon: float = 1.6
+    knot_steps: int = 4
+    initial_std: float = 1.0
+    min_std: float = 0.05
+    smoothing: float = 0.4
+    """Weight of the elites' fit in each update (the rest keeps the previous mean and std)."""
+
+    def __post_init__(self):
+        as_count(self.population, "population", minimum=2)
+        as_count(self.elites, "elites")
+        as_count(self.iterations, "iterations")
+        as_count(self.knot_steps, "knot_steps")
+        if self.elites > self.population:
+            raise ValueError(f"elites ({self.elites}) must be <= population ({self.population})")
+        as_positive(self.horizon, "horizon")
+        as_positive(self.initial_std, "initial_std")
+        as_positive(self.min_std, "min_std", allow_zero=True)
+        as_real(self.smoothing, "smoothing", low=0.0, high=1.0)
+        if self.horizon_steps < 1:
+            raise ValueError(f"horizon must be at least one agent step ({AGENT_DT} s); got {self.horizon}")
+
+    @property
+    def horizon_steps(self) -> int:
+        return int(round(self.horizon / AGENT_DT))
+
+    @property
+    def knots(self) -> int:
+        return -(-self.horizon_steps // self.knot_steps) + 1
+
+
+def knot_actions(knots: np.ndarray, steps: int, knot_steps: int) -> np.ndarray:
+    """Piecewise-linear reference velocities (steps, 23) through ``knots`` (K, 23) spaced ``knot_steps`` apart."""
+    knots = np.asarray(knots, float)
+    if knots.ndim != 2 or knots.shape[1] != N_CONTROLLED or not np.all(np.isfinite(knots)):
+        raise ValueError(f"knots must be a finite array of shape (K, {N_CONTROLLED}); got {knots.shape}")
+    if (knots.shape[0] - 1) * knot_steps < steps - 1:
+        raise ValueError(f"{knots.shape[0]} knots {knot_steps} steps apart do not cover {steps} steps")
+    u = np.arange(steps) / knot_steps
+    k = np.minimum(u.astype(int), max(knots.shape[0] - 2, 0))
+    w = (u - k)[:, None]
+    upper = knots[np.minimum(k + 1, knots.shape[0] - 1)]
+    return np.clip((1 - w) * knots[k] + w * upper, -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY)
+
+
+def score_future(env, actions: np.ndarray, until_steps: int) -> tuple[float, bool]:
+    """Play ``actions`` then zero velocities from the env's current state for ``until_steps`` agent steps.
+
+    Returns ``(score, stood)``: the time (s) the robot stayed up, plus ``1 - min(|v_CoM|, 1)`` if it stood.
+    """
+    zero = np.zeros(N_CONTROLLED)
+    for k in range(until_steps):
+        _, _, terminated, truncated, _ = env.step(actions[k] if k < len(actions) else zero)
+        if terminated:
+            return (k + 1) * AGENT_DT, False
+        if truncated:
+            break
+    v = float(np.linalg.norm(env.measurements.com_velocity))
+    return until_steps * AGENT_DT + 1.0 - min(v, 1.0), True
+
+
+@dataclass
+class CEMResult:
+    """The best candidate of one search and how the population improved."""
+
+    knots: np.ndarray  # (K, 23)
+    score: float
+    stood: bool
+    best_scores: list = field(default_factory=list)  # per iteration
+    median_scores: list = field(default_factory=list)
+    survivors: list = field(default_factory=list)  # candidates that stood, per iteration
+    rollouts: int = 0
+
+
+def cem_search(env, settings: CEMSettings, until_steps: int, rng: np.random.Generator,
+               mean: np.ndarray | None = None, stop_when_stood: bool = False) -> CEMResult:
+    """CEM from the env's current instant (restored before every candidate); the env ends there too.
+
+    ``mean`` (K, 23) warm-starts the search (default zeros); the first candidate of each iteration is
+    the current mean. ``until_steps`` agent steps are scored per candidate.
+    """
+    st, K, T = settings, settings.knots, settings.horizon_steps
+    mean = np.zeros((K, N_CONTROLLED)) if mean is None else np.array(mean, float)
+    std = np.full_like(mean, st.initial_std)
+    snapshot = env.save_state()
+    result = CEMResult(mean.copy(), -np.inf, False)
+    try:
+        for _ in range(st.iterations):
+            samples = np.clip(mean + std * rng.standard_normal((st.population, *mean.shape)),
+                              -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY)
+            samples[0] = mean
+            scores, stood = np.empty(st.population), np.zeros(st.population, bool)
+            for i, x in enumerate(samples):
+                env.restore_state(snapshot)
+                scores[i], stood[i] = score_future(env, knot_actions(x, T, st.knot_steps), until_steps)
+            result.rollouts += st.population
+            order = np.argsort(-scores, kind="stable")
+            if scores[order[0]] > result.score:
+                result.knots, result.score, result.stood = samples[order[0]].copy(), float(scores[order[0]]), bool(stood[order[0]])
+            result.best_scores.append(float(scores[order[0]]))
+            result.median_scores.append(float(np.median(scores)))
+            result.survivors.append(int(stood.sum()))
+            elite = samples[order[:st.elites]]
+            a = st.smoothing
+            mean = a * elite.mean(axis=0) + (1 - a) * mean
+            std = np.maximum(a * elite.std(axis=0) + (1 - a) * std, st.min_std)
+            if stop_when_stood and result.stood:
+                break
+    finally:
+        env.restore_state(snapshot)
+        env.discard_state(snapshot)
+    return result
+
+
+@dataclass
+class RecoverySearchResult:
+    """A searched recovery from one planar push, replayed in the protocol."""
+
+    magnitude: float
+    angle: float
+    success: bool  # the replayed actions stood until check_time
+    fall_time: float | None
+    actions: np.ndarray  # (steps, 23) reference velocities from the push onset
+    rollouts: int
+    searches: list  # the CEMResult of each plan
+
+
+def _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed):
+    magnitude = as_positive(magnitude, "magnitude", allow_zero=True)
+    angle = as_real(angle, "angle")
+    push_time = as_positive(push_time, "push_time", allow_zero=True)
+    check_time = as_positive(check_time, "check_time")
+    if check_time <= push_time:
+        raise ValueError(f"need push_time < check_time; got {push_time}, {check_time}")
+    env = protocol_env(friction, joint_noise_deg, check_time, None)
+    push = Push(push_time, as_positive(duration, "duration"), (magnitude * np.cos(angle), magnitude * np.sin(angle), 0.0),
+                "root_link")
+    obs, _ = env.reset(seed=seed, options={"pushes": [push] if magnitude > 0 else []})
+    hold = PostureReturnPolicy(PRE_PUSH_GAIN)
+    for _ in range(int(round(push_time / AGENT_DT))):
+        obs, _, terminated, _, info = env.step(hold.predict(obs))
+        if terminated:
+            env.close()
+            raise RuntimeError(f"the robot fell at {info['time']:.2f} s before the push (initial state of seed {seed})")
+    return env, magnitude, angle
+
+
+def _replay(env, actions: np.ndarray) -> tuple[bool, float | None]:
+    zero = np.zeros(N_CONTROLLED)
+    k = 0
+    while True:
+        _, _, terminated, truncated, info = env.step(actions[k] if k < len(actions) else zero)
+        k += 1
+        if terminated:
+            return False, info["time"]
+        if truncated:
+            return True, None
+
+
+def search_recovery(magnitude: float, angle: float, settings: CEMSettings = CEMSettings(), tail: float = 1.0,
+                    friction: float = 1.0, joint_noise_deg: float = 0.0, push_time: float = 3.0,
+                    check_time: float = 7.0, duration: float = 0.2, seed: int = 0) -> RecoverySearchResult:
+    """One open-loop CEM plan from the onset of a ``magnitude`` N push towards ``angle`` rad (0 = forward).
+
+    Candidates are scored over ``settings.horizon + tail`` s; the best is replayed to ``check_time``.
+    """
+    tail = as_positive(tail, "tail", allow_zero=True)
+    rng = as_rng(seed)
+    env, magnitude, angle = _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed)
+    try:
+        until = settings.horizon_steps + int(round(tail / AGENT_DT))
+        res = cem_search(env, settings, until, rng)
+        actions = knot_actions(res.knots, settings.horizon_steps, settings.knot_steps)
+        success, fall_time = _replay(env, actions)
+    finally:
+        env.close()
+    return RecoverySearchResult(magnitude, angle, success, fall_time, actions, res.rollouts, [res])
+
+
+def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSettings = CEMSettings(iterations=3),
+                              replan_steps: int = 4, control_time: float = 2.0, tail: float = 1.0,
+                              friction: float = 1.0, joint_noise_deg: float = 0.0, push_time: float = 3.0,
+                              check_time: float = 7.0, duration: float = 0.2, seed: int = 0) -> RecoverySearchResult:
+    """Sampling-based MPC with the simulator as its model, from the onset of a planar push.
+
+    Every ``replan_steps`` agent steps during ``control_time`` s after the onset, a CEM search
+    (warm-started with the previous plan shifted by ``replan_steps``) plans ``settings.horizon`` s
+    scored over ``horizon + tail``; the first ``replan_steps`` of its best plan are executed. Then the
+    references are held until ``check_time``.
+    """
+    replan_steps = as_count(replan_steps, "replan_steps")
+    if replan_steps % settings.knot_steps:
+        raise ValueError(f"replan_steps ({replan_steps}) must be a multiple of knot_steps ({settings.knot_steps})")
+    control_steps = int(round(as_positive(control_time, "control_time") / AGENT_DT))
+    tail = as_positive(tail, "tail", allow_zero=True)
+    rng = as_rng(seed)
+    env, magnitude, angle = _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed)
+    until = settings.horizon_steps + int(round(tail / AGENT_DT))
+    shift = replan_steps // settings.knot_steps
+    executed, searches, mean = [], [], None
+    outcome = None  # (success, fall_time) once the episode has ended
+    try:
+        while outcome is None and len(executed) < control_steps:
+            res = cem_search(env, settings, until, rng, mean=mean)
+            searches.append(res)
+            plan = knot_actions(res.knots, settings.horizon_steps, settings.knot_steps)
+            for a in plan[:min(replan_steps, control_steps - len(executed))]:
+                executed.append(a)
+                _, _, terminated, truncated, info = env.step(a)
+                if terminated or truncated:
+                    outcome = (not terminated, info["time"] if terminated else None)
+                    break
+            mean = np.vstack([res.knots[shift:], np.zeros((shift, N_CONTROLLED))])
+        success, fall_time = outcome or _replay(env, np.zeros((0, N_CONTROLLED)))
+    finally:
+        env.close()
+    return RecoverySearchResult(magnitude, angle, success, fall_time, np.array(executed),
+                                sum(x.rollouts for x in searches), searches)

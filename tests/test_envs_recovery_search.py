@@ -1,0 +1,104 @@
+"""Searching the simulator for push recoveries (adherent_lite.envs.recovery_search): pieces vs oracles, seeds, errors."""
+
+import numpy as np
+import pytest
+
+from adherent_lite.envs import Push
+from adherent_lite.envs.config import AGENT_DT, MAX_JOINT_VELOCITY
+from adherent_lite.envs.evaluation import protocol_env
+from adherent_lite.envs.recovery_search import (CEMSettings, cem_search, knot_actions, receding_horizon_recovery,
+                                                score_future, search_recovery)
+
+TINY = CEMSettings(population=3, elites=1, iterations=2, horizon=0.2, knot_steps=2)
+
+
+def test_knot_actions_interpolate_like_numpy_and_respect_the_bound():
+    knots = np.random.default_rng(0).uniform(-4, 4, (4, 23))
+    got = knot_actions(knots, 7, 2)
+    t = np.arange(7) / 2
+    oracle = np.stack([np.interp(t, np.arange(4), knots[:, j]) for j in range(23)], axis=1)
+    np.testing.assert_allclose(got, np.clip(oracle, -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY), atol=1e-12)
+    for bad, match in [(np.zeros((3, 22)), "shape"), (np.full((3, 23), np.nan), "finite")]:
+        with pytest.raises(ValueError, match=match):
+            knot_actions(bad, 4, 2)
+    with pytest.raises(ValueError, match="do not cover"):
+        knot_actions(np.zeros((2, 23)), 5, 2)
+
+
+def test_settings_are_validated():
+    assert CEMSettings(horizon=1.6, knot_steps=4).knots == 11 and CEMSettings(horizon=1.6).horizon_steps == 40
+    for kwargs, match in [(dict(elites=40), "elites"), (dict(population=1), "population"),
+                          (dict(smoothing=1.5), "smoothing"), (dict(horizon=0.01), "at least one agent step"),
+                          (dict(initial_std=-1.0), "initial_std")]:
+        with pytest.raises(ValueError, match=match):
+            CEMSettings(**kwargs)
+
+
+def test_score_counts_time_up_and_a_calm_end():
+    env = protocol_env(1.0, 0.0, 10.0, None)
+    env.reset(seed=0)
+    score, stood = score_future(env, np.zeros((0, 23)), 10)
+    v = np.linalg.norm(env.measurements.com_velocity)
+    assert stood and score == pytest.approx(10 * AGENT_DT + 1 - v) and v < 0.05
+    env.reset(seed=0, options={"pushes": [Push(0.0, 0.5, (600.0, 0.0, 0.0), "root_link")]})
+    score, stood = score_future(env, np.zeros((0, 23)), 100)
+    assert not stood and 0.2 < score < 2.0  # the time it took to fall
+    env.close()
+
+
+def test_cem_is_seeded_leaves_the_env_where_it_was_and_never_forgets_its_best():
+    env = protocol_env(1.0, 0.0, 10.0, None)
+    env.reset(seed=0, options={"pushes": [Push(0.0, 0.2, (300.0, 0.0, 0.0), "root_link")]})
+    obs0 = env.restore_state(env.save_state())
+    runs = [cem_search(env, TINY, 30, np.random.default_rng(s)) for s in (1, 1, 2)]
+    np.testing.assert_array_equal(runs[0].knots, runs[1].knots)
+    assert runs[0].score == runs[1].score and not np.array_equal(runs[0].knots, runs[2].knots)
+    for r in runs:
+        assert r.rollouts == 6 and r.score == max(r.best_scores) and len(r.median_scores) == 2
+    np.testing.assert_array_equal(env.restore_state(env.save_state()), obs0)  # the search restored its start
+    again, stood = score_future(env, knot_actions(runs[0].knots, TINY.horizon_steps, TINY.knot_steps), 30)
+    assert again == pytest.approx(runs[0].score, abs=1e-6) and stood == runs[0].stood  # the best replays
+    env.close()
+
+
+def test_searches_replay_in_the_protocol_and_reject_bad_input():
+    easy = search_recovery(60.0, 1.0, TINY, tail=0.2, push_time=0.1, check_time=0.8)
+    assert easy.success and easy.fall_time is None and easy.actions.shape == (5, 23)
+    hard = search_recovery(700.0, 0.0, TINY, tail=0.2, push_time=0.1, check_time=2.0)
+    assert not hard.success and 0.1 < hard.fall_time < 2.0
+    mpc = receding_horizon_recovery(60.0, 0.0, TINY, replan_steps=2, control_time=0.2, tail=0.1, push_time=0.1,
+                                    check_time=0.6)
+    assert mpc.success and len(mpc.searches) == 3 and mpc.actions.shape == (5, 23) and mpc.rollouts == 18
+    with pytest.raises(ValueError, match="push_time < check_time"):
+        search_recovery(60.0, 0.0, TINY, push_time=2.0, check_time=1.0)
+    with pytest.raises(ValueError, match="magnitude"):
+        search_recovery(-5.0, 0.0, TINY)
+    with pytest.raises(ValueError, match="multiple of knot_steps"):
+        receding_horizon_recovery(60.0, 0.0, TINY, replan_steps=3)
+    with pytest.raises(RuntimeError, match="fell"):
+        search_recovery(60.0, 0.0, TINY, push_time=3.0, joint_noise_deg=30.0, seed=1)
+
+
+def test_grid_resumes_reads_back_and_rejects_malformed_files(tmp_path, monkeypatch):
+    from adherent_lite.envs import recovery_grid
+
+    out = tmp_path / "grid.csv"
+    kwargs = dict(directions=2, settings=TINY, push_time=0.1, check_time=0.6, control_time=0.1, tail=0.1)
+    first = recovery_grid.searched_recovery_grid(out, [60.0], **kwargs)
+    assert first.success.shape == (1, 2, 1) and first.success_rate[0, 0] == 1.0
+    text = out.read_text()
+    calls = []
+    monkeypatch.setattr(recovery_grid, "_run_trial", lambda job: calls.append(job) or {})
+    again = recovery_grid.searched_recovery_grid(out, [60.0], **kwargs)  # nothing left to do
+    assert calls == [] and out.read_text() == text
+    np.testing.assert_array_equal(again.success, first.success)
+    out.write_text("\n".join(text.splitlines()[:2]) + "\n")  # an interrupted run: one trial of two
+    with pytest.raises(ValueError, match="1 of 2 .* cells are missing"):
+        recovery_grid.load_searched_recoveries(out)
+    with pytest.raises(ValueError, match="no rows for method 'open_loop'"):
+        recovery_grid.load_searched_recoveries(out, method="open_loop")
+    (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(ValueError, match="not a searched-recovery CSV"):
+        recovery_grid.load_searched_recoveries(tmp_path / "bad.csv")
+    with pytest.raises(ValueError, match="method"):
+        recovery_grid.searched_recovery_grid(out, [60.0], method="ppo")
