@@ -11,8 +11,8 @@ import pytest  # noqa: E402
 
 from adherent_lite.envs.evaluation import PlanarPushResult, RandomPushResult  # noqa: E402
 from adherent_lite.envs.plots import (  # noqa: E402
-    plot_consecutive_pushes, plot_learning_curves, plot_reward_components, plot_success_map, read_progress,
-    reward_components_per_step,
+    plot_consecutive_pushes, plot_learning_curves, plot_reward_components, plot_success_map, plot_time_standing,
+    read_progress, reward_components_per_step, time_standing,
 )
 from adherent_lite.envs.rewards import TABLE_4_2, TERM_NAMES  # noqa: E402
 
@@ -91,4 +91,18 @@ def test_success_and_consecutive_maps_show_the_rates():
     planar.success = success[:, :2]
     with pytest.raises(ValueError, match="does not match"):
         plot_success_map(planar)
+    plt.close("all")
+
+
+def test_time_standing_counts_the_window_for_survivors_and_fall_times_otherwise():
+    success = np.array([[[True, False], [False, False]]])
+    falls = np.array([[[np.nan, 4.0], [2.5, 3.5]]])
+    r = PlanarPushResult(np.array([200.0]), np.array([0.0, np.pi]), success, falls, 1.0, 0.2, 3.0, 7.0)
+    np.testing.assert_allclose(time_standing(r, 200.0), [(4.0 + 1.0) / 2, (-0.5 + 0.5) / 2])
+    ax = plot_time_standing({"a": r}, 200.0)
+    np.testing.assert_allclose(ax.lines[0].get_ydata(), [2.5, 0.0, 2.5])
+    with pytest.raises(ValueError, match="not in the result"):
+        time_standing(r, 100.0)
+    with pytest.raises(ValueError, match="empty"):
+        plot_time_standing({}, 200.0)
     plt.close("all")

@@ -34,6 +34,15 @@ def test_settings_are_validated():
             CEMSettings(**kwargs)
 
 
+def test_liftoffs_count_each_foot_leaving_the_ground():
+    from adherent_lite.envs.recovery_search import RecoverySearchResult
+
+    feet = np.array([[1, 1], [0, 1], [0, 1], [1, 1], [1, 0], [0, 0], [1, 1]], bool)
+    r = RecoverySearchResult(1.0, 0.0, True, None, np.zeros((0, 23)), 0, [], feet, np.zeros((7, 3)))
+    assert r.liftoffs == 3
+    assert RecoverySearchResult(1.0, 0.0, True, None, np.zeros((0, 23)), 0, [], ~feet[:1], np.zeros((1, 3))).liftoffs == 2
+
+
 def test_score_counts_time_up_and_a_calm_end():
     env = protocol_env(1.0, 0.0, 10.0, None)
     env.reset(seed=0)
@@ -64,6 +73,14 @@ def test_cem_is_seeded_leaves_the_env_where_it_was_and_never_forgets_its_best():
 def test_searches_replay_in_the_protocol_and_reject_bad_input():
     easy = search_recovery(60.0, 1.0, TINY, tail=0.2, push_time=0.1, check_time=0.8)
     assert easy.success and easy.fall_time is None and easy.actions.shape == (5, 23)
+    steps_after = int(round((0.8 - 0.1) / AGENT_DT))
+    assert easy.feet.shape == (steps_after, 2) and easy.base_positions.shape == (steps_after, 3)
+    still = search_recovery(60.0, 1.0, CEMSettings(population=2, elites=1, iterations=1, horizon=0.2, initial_std=1e-4),
+                            tail=0.2, push_time=0.1, check_time=0.8)
+    # ~zero action: the feet rock (contact lost for a few steps) but the robot ends on both, where it was
+    runs = sum(len([g for g in "".join("1" if c else "0" for c in foot).split("1") if g]) for foot in still.feet.T)
+    assert still.success and still.feet[-1].all() and still.liftoffs == runs
+    assert np.linalg.norm(still.base_positions[-1, :2] - still.base_positions[0, :2]) < 0.02
     hard = search_recovery(700.0, 0.0, TINY, tail=0.2, push_time=0.1, check_time=2.0)
     assert not hard.success and 0.1 < hard.fall_time < 2.0
     mpc = receding_horizon_recovery(60.0, 0.0, TINY, replan_steps=2, control_time=0.2, tail=0.1, push_time=0.1,

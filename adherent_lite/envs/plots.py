@@ -5,8 +5,9 @@
 * :func:`reward_components_per_step` — the per-step mean of each weighted reward term, the quantity
   of Fig. 4.3 (it tops out at the term's weight of Table 4.2);
 * :func:`plot_learning_curves` (Fig. 4.2), :func:`plot_reward_components` (Fig. 4.3),
-  :func:`plot_success_map` (Fig. 4.5) and :func:`plot_consecutive_pushes` (Fig. 4.6), each drawing on
-  given matplotlib axes (or new ones) and returning them.
+  :func:`plot_success_map` (Fig. 4.5), :func:`plot_time_standing` (a polar companion of Fig. 4.5) and
+  :func:`plot_consecutive_pushes` (Fig. 4.6), each drawing on given matplotlib axes (or new ones) and
+  returning them.
 
 >>> import io
 >>> p = read_progress(io.StringIO("timesteps,ep_length_mean,reward_terms/postural\\n10,5,20\\n20,4,\\n"))
@@ -145,6 +146,47 @@ def plot_success_map(result, ax=None, title: str | None = None):
     ax.set(xlabel="push direction (rad, 0 = forward)", ylabel="push magnitude (N)")
     ax.set_title(title or f"success rate, mu = {result.friction:g}", fontsize=9)
     return ax, image
+
+
+def time_standing(result, magnitude: float) -> np.ndarray:
+    """Per direction, the mean time (s) the robot stood after the onset of the ``magnitude`` N push.
+
+    A trial that stood counts ``check_time - push_time`` (the whole window); one that fell, its fall
+    time minus ``push_time`` (negative if it fell before the push).
+    """
+    mags = np.asarray(result.magnitudes, float)
+    hits = np.flatnonzero(np.isclose(mags, magnitude))
+    if hits.size == 0:
+        raise ValueError(f"magnitude {magnitude} N is not in the result; it has {mags.tolist()}")
+    i = int(hits[0])
+    window = result.check_time - result.push_time
+    t = np.where(result.success[i], window, result.fall_times[i] - result.push_time)
+    return t.mean(axis=-1)
+
+
+def plot_time_standing(results: dict, magnitude: float, ax=None, title: str | None = None):
+    """Polar plot: time stood after a ``magnitude`` N push per direction (0 = forward), one line per result.
+
+    ``results`` maps labels to :class:`~adherent_lite.envs.PlanarPushResult`; the outer ring is the
+    protocol's window (a trial that stood). Returns the axes.
+    """
+    import matplotlib.pyplot as plt
+
+    if not results:
+        raise ValueError("results is empty: pass {label: PlanarPushResult}")
+    if ax is None:
+        _, ax = plt.subplots(subplot_kw={"projection": "polar"}, figsize=(4.5, 4.5))
+    window = 0.0
+    for label, r in results.items():
+        t = time_standing(r, magnitude)
+        angles = np.asarray(r.angles, float)
+        ax.plot(np.r_[angles, angles[:1]], np.r_[t, t[:1]], marker="o", label=label)
+        window = max(window, r.check_time - r.push_time)
+    ax.set_ylim(0, window * 1.05)
+    ax.set_theta_zero_location("N")  # forward up; positive angles (towards the robot's left) to the left
+    ax.set_title(title or f"time standing after a {magnitude:g} N push [s]", fontsize=9)
+    ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(-0.15, -0.2))
+    return ax
 
 
 def plot_consecutive_pushes(result, ax=None, title: str | None = None):

@@ -143,6 +143,8 @@ def search_recovery_main(argv=None) -> int:
     parser.add_argument("--horizon", type=float, default=None, help="planned seconds")
     parser.add_argument("--control-time", type=float, default=None,
                         help="mpc: seconds of replanning after the push onset (default: until the check)")
+    parser.add_argument("--persist-iterations", type=int, default=0,
+                        help="mpc: up to this many more CEM iterations in a replan where no candidate stood")
     parser.add_argument("--joint-noise-deg", type=float, default=PROTOCOL["joint_noise_deg"])
     parser.add_argument("--friction", type=float, default=PROTOCOL["friction"])
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
@@ -156,7 +158,8 @@ def search_recovery_main(argv=None) -> int:
     res = searched_recovery_grid(args.out, args.magnitudes, args.directions, args.trials, args.seed, args.method,
                                  settings, args.jobs, progress=True, joint_noise_deg=args.joint_noise_deg,
                                  friction=args.friction,
-                                 **({} if args.control_time is None else {"control_time": args.control_time}))
+                                 **({} if args.control_time is None else {"control_time": args.control_time}),
+                                 **({"persist_iterations": args.persist_iterations} if args.persist_iterations else {}))
     for m, rate in zip(res.magnitudes, res.success_rate.mean(axis=1)):
         print(f"{m:6.0f} N: searched recoveries stand in {rate:.0%} of the trials")
     return 0

@@ -127,11 +127,12 @@ class CEMResult:
 
 
 def cem_search(env, settings: CEMSettings, until_steps: int, rng: np.random.Generator,
-               mean: np.ndarray | None = None, stop_when_stood: bool = False) -> CEMResult:
+               mean: np.ndarray | None = None, extra_iterations: int = 0) -> CEMResult:
     """CEM from the env's current instant (restored before every candidate); the env ends there too.
 
     ``mean`` (K, 23) warm-starts the search (default zeros); the first candidate of each iteration is
-    the current mean. ``until_steps`` agent steps are scored per candidate.
+    the current mean. ``until_steps`` agent steps are scored per candidate. After
+    ``settings.iterations``, up to ``extra_iterations`` more run while no candidate has stood.
     """
     st, K, T = settings, settings.knots, settings.horizon_steps
     mean = np.zeros((K, N_CONTROLLED)) if mean is None else np.array(mean, float)
@@ -139,7 +140,9 @@ def cem_search(env, settings: CEMSettings, until_steps: int, rng: np.random.Gene
     snapshot = env.save_state()
     result = CEMResult(mean.copy(), -np.inf, False)
     try:
-        for _ in range(st.iterations):
+        for it in range(st.iterations + as_count(extra_iterations, "extra_iterations", minimum=0)):
+            if it >= st.iterations and result.stood:
+                break
             samples = np.clip(mean + std * rng.standard_normal((st.population, *mean.shape)),
                               -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY)
             samples[0] = mean
@@ -158,8 +161,6 @@ def cem_search(env, settings: CEMSettings, until_steps: int, rng: np.random.Gene
             a = st.smoothing
             mean = a * elite.mean(axis=0) + (1 - a) * mean
             std = np.maximum(a * elite.std(axis=0) + (1 - a) * std, st.min_std)
-            if stop_when_stood and result.stood:
-                break
     finally:
         env.restore_state(snapshot)
         env.discard_state(snapshot)
@@ -177,6 +178,31 @@ class RecoverySearchResult:
     actions: np.ndarray  # (steps, 23) reference velocities from the push onset
     rollouts: int
     searches: list  # the CEMResult of each plan
+    feet: np.ndarray  # (agent steps from the onset, 2) bool: left, right foot touching the ground
+    base_positions: np.ndarray  # (agent steps from the onset, 3) world position of root_link
+
+    @property
+    def liftoffs(self) -> int:
+        """How many times a foot left the ground after the push (a step or a hop)."""
+        up = ~self.feet
+        return int(np.sum(up[1:] & ~up[:-1])) + int(np.sum(up[0]))
+
+
+class _Trace:
+    """The feet contacts and the base position after every executed agent step."""
+
+    def __init__(self):
+        self.feet, self.base = [], []
+
+    def step(self, env, action):
+        out = env.step(action)
+        m = env.measurements
+        self.feet.append((m.contact_left, m.contact_right))
+        self.base.append(env.sim.base_pose()[:3, 3])
+        return out
+
+    def arrays(self):
+        return np.array(self.feet, bool).reshape(-1, 2), np.array(self.base, float).reshape(-1, 3)
 
 
 def _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed):
@@ -199,11 +225,11 @@ def _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time
     return env, magnitude, angle
 
 
-def _replay(env, actions: np.ndarray) -> tuple[bool, float | None]:
+def _replay(env, actions: np.ndarray, trace: _Trace) -> tuple[bool, float | None]:
     zero = np.zeros(N_CONTROLLED)
     k = 0
     while True:
-        _, _, terminated, truncated, info = env.step(actions[k] if k < len(actions) else zero)
+        _, _, terminated, truncated, info = trace.step(env, actions[k] if k < len(actions) else zero)
         k += 1
         if terminated:
             return False, info["time"]
@@ -225,14 +251,16 @@ def search_recovery(magnitude: float, angle: float, settings: CEMSettings = CEMS
         until = settings.horizon_steps + int(round(tail / AGENT_DT))
         res = cem_search(env, settings, until, rng)
         actions = knot_actions(res.knots, settings.horizon_steps, settings.knot_steps)
-        success, fall_time = _replay(env, actions)
+        trace = _Trace()
+        success, fall_time = _replay(env, actions, trace)
     finally:
         env.close()
-    return RecoverySearchResult(magnitude, angle, success, fall_time, actions, res.rollouts, [res])
+    return RecoverySearchResult(magnitude, angle, success, fall_time, actions, res.rollouts, [res], *trace.arrays())
 
 
 def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSettings = CEMSettings(iterations=3),
                               replan_steps: int = 4, control_time: float = 2.0, tail: float = 1.0,
+                              persist_iterations: int = 0,
                               friction: float = 1.0, joint_noise_deg: float = 0.0, push_time: float = 3.0,
                               check_time: float = 7.0, duration: float = 0.2, seed: int = 0) -> RecoverySearchResult:
     """Sampling-based MPC with the simulator as its model, from the onset of a planar push.
@@ -240,7 +268,8 @@ def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSetti
     Every ``replan_steps`` agent steps during ``control_time`` s after the onset, a CEM search
     (warm-started with the previous plan shifted by ``replan_steps``) plans ``settings.horizon`` s
     scored over ``horizon + tail``; the first ``replan_steps`` of its best plan are executed. Then the
-    references are held until ``check_time``.
+    references are held until ``check_time``. ``persist_iterations``: up to that many more CEM
+    iterations in a replan where no candidate has stood yet.
     """
     replan_steps = as_count(replan_steps, "replan_steps")
     if replan_steps % settings.knot_steps:
@@ -251,22 +280,22 @@ def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSetti
     env, magnitude, angle = _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed)
     until = settings.horizon_steps + int(round(tail / AGENT_DT))
     shift = replan_steps // settings.knot_steps
-    executed, searches, mean = [], [], None
+    executed, searches, mean, trace = [], [], None, _Trace()
     outcome = None  # (success, fall_time) once the episode has ended
     try:
         while outcome is None and len(executed) < control_steps:
-            res = cem_search(env, settings, until, rng, mean=mean)
+            res = cem_search(env, settings, until, rng, mean=mean, extra_iterations=persist_iterations)
             searches.append(res)
             plan = knot_actions(res.knots, settings.horizon_steps, settings.knot_steps)
             for a in plan[:min(replan_steps, control_steps - len(executed))]:
                 executed.append(a)
-                _, _, terminated, truncated, info = env.step(a)
+                _, _, terminated, truncated, info = trace.step(env, a)
                 if terminated or truncated:
                     outcome = (not terminated, info["time"] if terminated else None)
                     break
             mean = np.vstack([res.knots[shift:], np.zeros((shift, N_CONTROLLED))])
-        success, fall_time = outcome or _replay(env, np.zeros((0, N_CONTROLLED)))
+        success, fall_time = outcome or _replay(env, np.zeros((0, N_CONTROLLED)), trace)
     finally:
         env.close()
     return RecoverySearchResult(magnitude, angle, success, fall_time, np.array(executed),
-                                sum(x.rollouts for x in searches), searches)
+                                sum(x.rollouts for x in searches), searches, *trace.arrays())
