@@ -65,6 +65,8 @@ def test_cem_is_seeded_leaves_the_env_where_it_was_and_never_forgets_its_best():
     for r in runs:
         assert r.rollouts == 6 and r.score == max(r.best_scores) and len(r.median_scores) == 2
     np.testing.assert_array_equal(env.restore_state(env.save_state()), obs0)  # the search restored its start
+    persisted = cem_search(env, TINY, 30, np.random.default_rng(1), extra_iterations=2)  # nothing stands 300 N
+    assert not persisted.stood and len(persisted.best_scores) == 4 and persisted.rollouts == 12
     again, stood = score_future(env, knot_actions(runs[0].knots, TINY.horizon_steps, TINY.knot_steps), 30)
     assert again == pytest.approx(runs[0].score, abs=1e-6) and stood == runs[0].stood  # the best replays
     env.close()
@@ -86,6 +88,9 @@ def test_searches_replay_in_the_protocol_and_reject_bad_input():
     mpc = receding_horizon_recovery(60.0, 0.0, TINY, replan_steps=2, control_time=0.2, tail=0.1, push_time=0.1,
                                     check_time=0.6)
     assert mpc.success and len(mpc.searches) == 3 and mpc.actions.shape == (5, 23) and mpc.rollouts == 18
+    calm = receding_horizon_recovery(60.0, 0.0, TINY, replan_steps=2, control_time=0.2, tail=0.1, push_time=0.1,
+                                     check_time=0.6, persist_iterations=3)  # candidates stand: no extra iterations
+    assert calm.searches[0].stood and all(len(x.best_scores) == 2 for x in calm.searches if x.stood)
     with pytest.raises(ValueError, match="push_time < check_time"):
         search_recovery(60.0, 0.0, TINY, push_time=2.0, check_time=1.0)
     with pytest.raises(ValueError, match="magnitude"):
