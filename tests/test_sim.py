@@ -133,6 +133,10 @@ def test_a_restored_snapshot_repeats_the_original_future_exactly():
         with pytest.raises(TypeError, match="SimSnapshot"):
             sim.restore_state("state 3")
         snap = sim.save_state()
+        other = ICubSim()
+        with pytest.raises(ValueError, match="another simulator"):
+            other.restore_state(snap)
+        other.close()
         sim.reset(joint_positions=s0)
         with pytest.raises(ValueError, match="valid until the next reset"):
             sim.restore_state(snap)

@@ -47,6 +47,7 @@ class SimSnapshot:
     """A saved instant of one :class:`ICubSim` episode (see :meth:`ICubSim.save_state`)."""
 
     state_id: int
+    owner: int  # id() of the ICubSim that saved it
     episode: int
     physics_step: int
     references: tuple  # (s_ref, s_dot_ref)
@@ -138,13 +139,15 @@ class ICubSim:
         :meth:`reset`; :meth:`discard_state` frees its memory.
         """
         state_id = self.p.saveState(physicsClientId=self.client)
-        return SimSnapshot(state_id, self.episode, self.physics_step, (self._s_ref.copy(), self._s_dot_ref.copy()),
+        return SimSnapshot(state_id, id(self), self.episode, self.physics_step, (self._s_ref.copy(), self._s_dot_ref.copy()),
                            tuple(self._forces), self.controller.memory())
 
     def restore_state(self, snapshot: SimSnapshot) -> None:
         """Go back to the instant saved by :meth:`save_state` in the current episode."""
         if not isinstance(snapshot, SimSnapshot):
             raise TypeError(f"snapshot must be a SimSnapshot from save_state(); got {type(snapshot).__name__}")
+        if snapshot.owner != id(self):
+            raise ValueError("the snapshot was saved by another simulator; restore it in the one that saved it")
         if snapshot.episode != self.episode:
             raise ValueError(f"the snapshot belongs to episode {snapshot.episode}, this simulator is in episode "
                              f"{self.episode}: snapshots are valid until the next reset()")
