@@ -47,7 +47,8 @@ def as_policy(policy):
                     f"got {type(policy).__name__}")
 
 
-def _values(x, name: str, positive: bool = False) -> np.ndarray:
+def protocol_values(x, name: str, positive: bool = False) -> np.ndarray:
+    """A protocol's list of magnitudes or durations: non-empty, 1-D, finite, >= 0 (> 0 with ``positive``)."""
     arr = np.atleast_1d(np.asarray(x, dtype=float))
     if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be a non-empty 1-D list of finite numbers; got {x!r}")
@@ -129,7 +130,7 @@ def evaluate_planar_pushes(policy, magnitudes=tuple(range(50, 701, 25)), directi
     Success rate per (magnitude, direction) over ``trials`` initial states. ``env_kwargs`` are extra
     :class:`PushRecoveryEnv` options (e.g. ``solver_iterations``).
     """
-    mags = _values(magnitudes, "magnitudes")
+    mags = protocol_values(magnitudes, "magnitudes")
     directions, trials = as_count(directions, "directions"), as_count(trials, "trials")
     if not (np.isfinite(push_time) and np.isfinite(check_time) and 0 <= push_time < check_time):
         raise ValueError(f"need 0 <= push_time < check_time; got {push_time}, {check_time}")
@@ -241,8 +242,8 @@ def evaluate_random_pushes(policy, magnitudes=(100, 150, 200, 250, 300), duratio
     Pushes start after ``settle_time`` and then follow :func:`sample_push_schedule` with
     ``mean_interval``; no domain randomization.
     """
-    mags = _values(magnitudes, "magnitudes")
-    durs = _values(durations, "durations", positive=True)
+    mags = protocol_values(magnitudes, "magnitudes")
+    durs = protocol_values(durations, "durations", positive=True)
     trials = as_count(trials, "trials")
     link_name = PUSH_LINKS.get(link, link)
     if mean_interval < durs.max():

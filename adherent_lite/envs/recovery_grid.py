@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import io
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -23,7 +24,7 @@ import numpy as np
 
 from adherent_lite.atomic_files import atomic_write_bytes
 from adherent_lite.checks import as_choice, as_count
-from adherent_lite.envs.evaluation import PlanarPushResult, _values, progress_bar, trial_seeds
+from adherent_lite.envs.evaluation import PlanarPushResult, progress_bar, protocol_values, trial_seeds
 from adherent_lite.envs.recovery_search import CEMSettings, receding_horizon_recovery, search_recovery
 
 FIELDS = ("magnitude", "direction", "directions", "angle", "trial", "trials", "seed", "method", "success", "fall_time",
@@ -31,6 +32,11 @@ FIELDS = ("magnitude", "direction", "directions", "angle", "trial", "trials", "s
 METHODS = ("mpc", "open_loop")
 PROTOCOL = dict(friction=1.0, joint_noise_deg=2.0, push_time=3.0, check_time=7.0, duration=0.2)
 """The planar-push protocol of :func:`~adherent_lite.envs.evaluate_planar_pushes` (thesis §4.3.3)."""
+
+
+def default_settings(method: str) -> CEMSettings:
+    """The searches shipped in data/: 24 candidates x 2 iterations of 1.2 s plans per replan for "mpc"."""
+    return CEMSettings(population=24, iterations=2, horizon=1.2) if method == "mpc" else CEMSettings()
 
 
 def _run_trial(job: dict) -> dict:
@@ -70,10 +76,10 @@ def searched_recovery_grid(out, magnitudes, directions: int = 12, trials: int = 
     Returns the whole file as a :class:`PlanarPushResult`.
     """
     out = Path(out)
-    mags = _values(magnitudes, "magnitudes")
+    mags = protocol_values(magnitudes, "magnitudes")
     directions, trials, jobs = as_count(directions, "directions"), as_count(trials, "trials"), as_count(jobs, "jobs")
     method = as_choice(method, "method", METHODS)
-    settings = settings or (CEMSettings(population=24, iterations=2, horizon=1.2) if method == "mpc" else CEMSettings())
+    settings = settings or default_settings(method)
     options = {**PROTOCOL, **options}
     if method == "mpc":  # replan until the check: holding the references after a step can still topple it
         options.setdefault("control_time", options["check_time"] - options["push_time"])
@@ -149,12 +155,11 @@ def search_recovery_main(argv=None) -> int:
     parser.add_argument("--friction", type=float, default=PROTOCOL["friction"])
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
     args = parser.parse_args(argv)
-    base = CEMSettings(population=24, iterations=2, horizon=1.2) if args.method == "mpc" else CEMSettings()
     changes = {k: v for k, v in dict(population=args.population, iterations=args.iterations, horizon=args.horizon).items()
                if v is not None}
     if "population" in changes:
-        changes.setdefault("elites", max(1, changes["population"] // 5))
-    settings = CEMSettings(**{**base.__dict__, **changes})
+        changes["elites"] = max(1, changes["population"] // 5)
+    settings = dataclasses.replace(default_settings(args.method), **changes)
     res = searched_recovery_grid(args.out, args.magnitudes, args.directions, args.trials, args.seed, args.method,
                                  settings, args.jobs, progress=True, joint_noise_deg=args.joint_noise_deg,
                                  friction=args.friction,
