@@ -38,9 +38,11 @@ def test_liftoffs_count_each_foot_leaving_the_ground():
     from adherent_lite.envs.recovery_search import RecoverySearchResult
 
     feet = np.array([[1, 1], [0, 1], [0, 1], [1, 1], [1, 0], [0, 0], [1, 1]], bool)
-    r = RecoverySearchResult(1.0, 0.0, True, None, np.zeros((0, 23)), 0, [], feet, np.zeros((7, 3)))
+    none = np.zeros((0, 23))
+    r = RecoverySearchResult(1.0, 0.0, True, None, none, 0, [], feet, np.zeros((7, 3)), np.zeros((8, 62)), none)
     assert r.liftoffs == 3
-    assert RecoverySearchResult(1.0, 0.0, True, None, np.zeros((0, 23)), 0, [], ~feet[:1], np.zeros((1, 3))).liftoffs == 2
+    assert RecoverySearchResult(1.0, 0.0, True, None, none, 0, [], ~feet[:1], np.zeros((1, 3)), np.zeros((2, 62)),
+                                none).liftoffs == 2
 
 
 def test_score_counts_time_up_and_a_calm_end():
@@ -99,6 +101,30 @@ def test_searches_replay_in_the_protocol_and_reject_bad_input():
         receding_horizon_recovery(60.0, 0.0, TINY, replan_steps=3)
     with pytest.raises(RuntimeError, match="fell"):
         search_recovery(60.0, 0.0, TINY, push_time=3.0, joint_noise_deg=30.0, seed=1)
+
+
+def test_observations_are_what_an_executor_sees_and_the_plan_stays_the_label():
+    kw = dict(replan_steps=2, control_time=0.2, tail=0.1, push_time=0.1, check_time=0.6)
+    plain = receding_horizon_recovery(60.0, 0.0, TINY, **kw)
+    assert np.array_equal(plain.planned, plain.actions)
+    assert plain.observations.shape == (len(plain.feet) + 1, 62)
+    seen = []
+
+    def student(obs):
+        seen.append(np.array(obs))
+        return np.full(23, 0.05 * len(seen))
+
+    dagger = receding_horizon_recovery(60.0, 0.0, TINY, executor=student, **kw)
+    assert len(seen) == 5 and np.allclose(dagger.actions[:, 0], 0.05 * np.arange(1, 6))
+    np.testing.assert_array_equal(np.array(seen), dagger.observations[:5])  # the obs before each executed step
+    assert dagger.observations[0].tolist() == plain.observations[0].tolist()  # the same state at the onset
+    assert not np.allclose(dagger.planned, dagger.actions)
+    never = receding_horizon_recovery(60.0, 0.0, TINY, executor=student, executor_probability=0.0, **kw)
+    assert len(seen) == 5 and np.array_equal(never.actions, never.planned)
+    with pytest.raises(TypeError, match="predict"):
+        receding_horizon_recovery(60.0, 0.0, TINY, executor="policy.pt", **kw)
+    with pytest.raises(ValueError, match="executor_probability"):
+        receding_horizon_recovery(60.0, 0.0, TINY, executor=student, executor_probability=1.5, **kw)
 
 
 def test_grid_resumes_reads_back_and_rejects_malformed_files(tmp_path, monkeypatch):

@@ -35,7 +35,7 @@ import numpy as np
 
 from adherent_lite.checks import as_count, as_positive, as_real, as_rng
 from adherent_lite.envs.config import AGENT_DT, MAX_JOINT_VELOCITY
-from adherent_lite.envs.evaluation import protocol_env
+from adherent_lite.envs.evaluation import as_policy, protocol_env
 from adherent_lite.envs.observation import N_CONTROLLED
 from adherent_lite.envs.policies import PostureReturnPolicy
 from adherent_lite.envs.pushes import Push
@@ -180,6 +180,8 @@ class RecoverySearchResult:
     searches: list  # the CEMResult of each plan
     feet: np.ndarray  # (agent steps from the onset, 2) bool: left, right foot touching the ground
     base_positions: np.ndarray  # (agent steps from the onset, 3) world position of root_link
+    observations: np.ndarray  # (agent steps from the onset + 1, 62): [k] is what the agent saw before step k
+    planned: np.ndarray  # like ``actions``: the searched plan's action at each step (differs where an executor acted)
 
     @property
     def liftoffs(self) -> int:
@@ -189,20 +191,21 @@ class RecoverySearchResult:
 
 
 class _Trace:
-    """The feet contacts and the base position after every executed agent step."""
+    """The observations, feet contacts and base position after every executed agent step."""
 
-    def __init__(self):
-        self.feet, self.base = [], []
+    def __init__(self, obs):
+        self.feet, self.base, self.obs = [], [], [np.asarray(obs, float)]
 
     def step(self, env, action):
         out = env.step(action)
         m = env.measurements
+        self.obs.append(np.asarray(out[0], float))
         self.feet.append((m.contact_left, m.contact_right))
         self.base.append(env.sim.base_pose()[:3, 3])
         return out
 
     def arrays(self):
-        return np.array(self.feet, bool).reshape(-1, 2), np.array(self.base, float).reshape(-1, 3)
+        return np.array(self.feet, bool).reshape(-1, 2), np.array(self.base, float).reshape(-1, 3), np.array(self.obs)
 
 
 def _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed):
@@ -222,7 +225,7 @@ def _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time
         if terminated:
             env.close()
             raise RuntimeError(f"the robot fell at {info['time']:.2f} s before the push (initial state of seed {seed})")
-    return env, magnitude, angle
+    return env, magnitude, angle, obs
 
 
 def _replay(env, actions: np.ndarray, trace: _Trace) -> tuple[bool, float | None]:
@@ -246,21 +249,21 @@ def search_recovery(magnitude: float, angle: float, settings: CEMSettings = CEMS
     """
     tail = as_positive(tail, "tail", allow_zero=True)
     rng = as_rng(seed)
-    env, magnitude, angle = _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed)
+    env, magnitude, angle, obs = _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed)
     try:
         until = settings.horizon_steps + int(round(tail / AGENT_DT))
         res = cem_search(env, settings, until, rng)
         actions = knot_actions(res.knots, settings.horizon_steps, settings.knot_steps)
-        trace = _Trace()
+        trace = _Trace(obs)
         success, fall_time = _replay(env, actions, trace)
     finally:
         env.close()
-    return RecoverySearchResult(magnitude, angle, success, fall_time, actions, res.rollouts, [res], *trace.arrays())
+    return RecoverySearchResult(magnitude, angle, success, fall_time, actions, res.rollouts, [res], *trace.arrays(), actions)
 
 
 def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSettings = CEMSettings(iterations=3),
                               replan_steps: int = 4, control_time: float = 2.0, tail: float = 1.0,
-                              persist_iterations: int = 0,
+                              persist_iterations: int = 0, executor=None, executor_probability: float = 1.0,
                               friction: float = 1.0, joint_noise_deg: float = 0.0, push_time: float = 3.0,
                               check_time: float = 7.0, duration: float = 0.2, seed: int = 0) -> RecoverySearchResult:
     """Sampling-based MPC with the simulator as its model, from the onset of a planar push.
@@ -270,6 +273,10 @@ def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSetti
     scored over ``horizon + tail``; the first ``replan_steps`` of its best plan are executed. Then the
     references are held until ``check_time``. ``persist_iterations``: up to that many more CEM
     iterations in a replan where no candidate has stood yet.
+
+    ``executor`` (a policy: ``predict(obs) -> action``, or a callable): in each replan segment it acts
+    instead of the plan with probability ``executor_probability``, while the plan's actions are kept
+    as ``planned`` (the labels of DAgger, Ross et al. 2011: the teacher's answer in the student's states).
     """
     replan_steps = as_count(replan_steps, "replan_steps")
     if replan_steps % settings.knot_steps:
@@ -277,18 +284,23 @@ def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSetti
     control_steps = int(round(as_positive(control_time, "control_time") / AGENT_DT))
     tail = as_positive(tail, "tail", allow_zero=True)
     rng = as_rng(seed)
-    env, magnitude, angle = _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed)
+    act = None if executor is None else as_policy(executor)
+    executor_probability = as_real(executor_probability, "executor_probability", low=0.0, high=1.0)
+    env, magnitude, angle, obs = _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed)
     until = settings.horizon_steps + int(round(tail / AGENT_DT))
     shift = replan_steps // settings.knot_steps
-    executed, searches, mean, trace = [], [], None, _Trace()
+    executed, planned, searches, mean, trace = [], [], [], None, _Trace(obs)
     outcome = None  # (success, fall_time) once the episode has ended
     try:
         while outcome is None and len(executed) < control_steps:
             res = cem_search(env, settings, until, rng, mean=mean, extra_iterations=persist_iterations)
             searches.append(res)
             plan = knot_actions(res.knots, settings.horizon_steps, settings.knot_steps)
-            for a in plan[:min(replan_steps, control_steps - len(executed))]:
+            student = act is not None and rng.random() < executor_probability
+            for p in plan[:min(replan_steps, control_steps - len(executed))]:
+                a = np.clip(np.asarray(act(trace.obs[-1]), float), -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY) if student else p
                 executed.append(a)
+                planned.append(p)
                 _, _, terminated, truncated, info = trace.step(env, a)
                 if terminated or truncated:
                     outcome = (not terminated, info["time"] if terminated else None)
@@ -298,4 +310,4 @@ def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSetti
     finally:
         env.close()
     return RecoverySearchResult(magnitude, angle, success, fall_time, np.array(executed),
-                                sum(x.rollouts for x in searches), searches, *trace.arrays())
+                                sum(x.rollouts for x in searches), searches, *trace.arrays(), np.array(planned))
