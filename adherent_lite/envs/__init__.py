@@ -21,7 +21,9 @@ pinocchio are imported only when an environment is built)::
 * :mod:`adherent_lite.envs.capture` — LIP capturability of the measured pushes (ours).
 * :mod:`adherent_lite.envs.recovery_search` — searching the simulator itself for a recovering motion
   (cross-entropy planning, open loop or receding horizon; ours), and
-  :mod:`adherent_lite.envs.recovery_grid` — the same over the planar-push grid, resumable.
+  :mod:`adherent_lite.envs.recovery_grid` — the same over the planar-push grid, resumable, and
+  :mod:`adherent_lite.envs.recovery_demos` — its recoveries as demonstrations for behaviour cloning and
+  DAgger (ours).
 """
 
 from __future__ import annotations
@@ -56,7 +58,8 @@ _EXPORTS = {
     "polygon_signed_distance": "capture", "capturable_excursion": "capture", "hip_swing_time": "capture",
     "EnvSnapshot": "push_recovery", "CEMSettings": "recovery_search", "search_recovery": "recovery_search",
     "receding_horizon_recovery": "recovery_search", "searched_recovery_grid": "recovery_grid",
-    "load_searched_recoveries": "recovery_grid",
+    "load_searched_recoveries": "recovery_grid", "record_recovery_demos": "recovery_demos",
+    "load_recovery_demos": "recovery_demos", "clone_recovery_policy": "recovery_demos", "RecoveryDemos": "recovery_demos",
 }
 
 __all__ = ["ENV_ID", *_EXPORTS]
