@@ -35,7 +35,9 @@ def test_demos_are_written_resumed_and_read_back(tmp_path, monkeypatch):
     demos = rd.record_recovery_demos(tmp_path, 2, magnitudes=(30.0, 40.0), jobs=1, **SHORT)
     steps = int(round((0.4 - 0.12) / 0.04))
     assert demos.trials == demos.stood == 2 and demos.success.all()
-    assert demos.observations.shape == (2 * steps, 62) and demos.actions.shape == (2 * steps, 23)
+    assert demos.observations.shape == (2 * (steps - 1), 62) and demos.actions.shape == (2 * (steps - 1), 23)
+    whole = rd.load_recovery_demos(tmp_path, skip_steps=0)
+    np.testing.assert_array_equal(whole.observations[1:steps], demos.observations[:steps - 1])
     with np.load(tmp_path / "demo_00000.npz") as f:
         np.testing.assert_array_equal(f["actions"], f["executed"])  # no student: the search acted
         assert f["magnitude"] == pytest.approx(demos.magnitudes[0])

@@ -114,8 +114,14 @@ def record_recovery_demos(out_dir, trials: int, seed: int = DEMO_SEED, magnitude
     return load_recovery_demos(out)
 
 
-def load_recovery_demos(out_dir, successful_only: bool = True) -> RecoveryDemos:
-    """Stack the demonstrations in ``out_dir`` (only the trials that stood unless ``successful_only`` is False)."""
+def load_recovery_demos(out_dir, successful_only: bool = True, skip_steps: int = 1) -> RecoveryDemos:
+    """Stack the demonstrations in ``out_dir`` (only the trials that stood unless ``successful_only`` is False).
+
+    The first ``skip_steps`` pairs of each trial are left out: the search plans its first step at the
+    push onset knowing the push, while the observation of that instant does not show it yet (the CoM
+    velocity changes one agent step later), so no policy of the observation could follow that label.
+    """
+    skip_steps = as_count(skip_steps, "skip_steps", minimum=0)
     files = sorted(Path(out_dir).glob("demo_*.npz"))
     if not files:
         raise FileNotFoundError(f"no demo_*.npz files in {out_dir}")
@@ -131,8 +137,8 @@ def load_recovery_demos(out_dir, successful_only: bool = True) -> RecoveryDemos:
             angles.append(float(d["angle"]))
             success.append(bool(d["success"]))
             if success[-1] or not successful_only:
-                obs.append(o)
-                act.append(a)
+                obs.append(o[skip_steps:])
+                act.append(a[skip_steps:])
     cat = (lambda xs, d: np.concatenate(xs).astype(float) if xs else np.zeros((0, d)))
     return RecoveryDemos(cat(obs, 62), cat(act, N_CONTROLLED), len(files), len(obs), np.array(mags), np.array(angles),
                          np.array(success))
