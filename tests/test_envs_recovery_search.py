@@ -7,7 +7,7 @@ from adherent_lite.envs import Push
 from adherent_lite.envs.config import AGENT_DT, MAX_JOINT_VELOCITY
 from adherent_lite.envs.evaluation import protocol_env
 from adherent_lite.envs.recovery_search import (CEMSettings, cem_search, knot_actions, receding_horizon_recovery,
-                                                score_future, search_recovery)
+                                                replay_recovery, score_future, search_recovery)
 
 TINY = CEMSettings(population=3, elites=1, iterations=2, horizon=0.2, knot_steps=2)
 
@@ -93,6 +93,16 @@ def test_searches_replay_in_the_protocol_and_reject_bad_input():
     calm = receding_horizon_recovery(60.0, 0.0, TINY, replan_steps=2, control_time=0.2, tail=0.1, push_time=0.1,
                                      check_time=0.6, persist_iterations=3)  # candidates stand: no extra iterations
     assert calm.searches[0].stood and all(len(x.best_scores) == 2 for x in calm.searches if x.stood)
+    kw = dict(push_time=0.1, check_time=0.6)
+    assert replay_recovery(60.0, 0.0, mpc.actions, **kw) == (True, None)  # deterministic: replays to the same end
+    assert replay_recovery(700.0, 0.0, hard.actions, push_time=0.1, check_time=2.0) == (False, hard.fall_time)
+    still10, long = np.zeros((10, 23)), dict(push_time=0.1, check_time=1.5)
+    assert replay_recovery(60.0, 0.0, still10, action_noise=1.0, noise_steps=0, **long) == (True, None)
+    shaken, fall = replay_recovery(60.0, 0.0, still10, action_noise=1.0, **long)  # 1 rad/s noise for 0.4 s topples it
+    assert not shaken and 0.5 < fall < 1.5
+    for bad in [np.zeros((3, 22)), np.full((3, 23), np.nan)]:
+        with pytest.raises(ValueError, match="actions"):
+            replay_recovery(60.0, 0.0, bad, **kw)
     with pytest.raises(ValueError, match="push_time < check_time"):
         search_recovery(60.0, 0.0, TINY, push_time=2.0, check_time=1.0)
     with pytest.raises(ValueError, match="magnitude"):
@@ -121,6 +131,15 @@ def test_observations_are_what_an_executor_sees_and_the_plan_stays_the_label():
     assert not np.allclose(dagger.planned, dagger.actions)
     never = receding_horizon_recovery(60.0, 0.0, TINY, executor=student, executor_probability=0.0, **kw)
     assert len(seen) == 5 and np.array_equal(never.actions, never.planned)
+    late = receding_horizon_recovery(60.0, 0.0, TINY, reaction_steps=1, **kw)  # the hold acts first, then 2 replans
+    assert len(late.searches) == 2 and np.array_equal(late.actions[0], late.planned[0])
+    assert late.observations[0].tolist() == plain.observations[0].tolist() and late.actions.shape == (5, 23)
+    shaken = receding_horizon_recovery(60.0, 0.0, TINY, action_noise=0.1, **kw)
+    assert 0.07 < np.std(shaken.actions - shaken.planned) < 0.13  # N(0, 0.1) on every executed action
+    again = receding_horizon_recovery(60.0, 0.0, TINY, action_noise=0.1, **kw)
+    np.testing.assert_array_equal(again.actions, shaken.actions)  # seeded
+    with pytest.raises(ValueError, match="action_noise"):
+        receding_horizon_recovery(60.0, 0.0, TINY, action_noise=-0.1, **kw)
     with pytest.raises(TypeError, match="predict"):
         receding_horizon_recovery(60.0, 0.0, TINY, executor="policy.pt", **kw)
     with pytest.raises(ValueError, match="executor_probability"):

@@ -151,6 +151,10 @@ def search_recovery_main(argv=None) -> int:
                         help="mpc: seconds of replanning after the push onset (default: until the check)")
     parser.add_argument("--persist-iterations", type=int, default=0,
                         help="mpc: up to this many more CEM iterations in a replan where no candidate stood")
+    parser.add_argument("--reaction-steps", type=int, default=0,
+                        help="mpc: agent steps after the onset held by the posture controller before the first search")
+    parser.add_argument("--action-noise", type=float, default=0.0,
+                        help="mpc: std (rad/s) of Gaussian noise on every executed action (a robustness check)")
     parser.add_argument("--joint-noise-deg", type=float, default=PROTOCOL["joint_noise_deg"])
     parser.add_argument("--friction", type=float, default=PROTOCOL["friction"])
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
@@ -164,7 +168,9 @@ def search_recovery_main(argv=None) -> int:
                                  settings, args.jobs, progress=True, joint_noise_deg=args.joint_noise_deg,
                                  friction=args.friction,
                                  **({} if args.control_time is None else {"control_time": args.control_time}),
-                                 **({"persist_iterations": args.persist_iterations} if args.persist_iterations else {}))
+                                 **({"persist_iterations": args.persist_iterations} if args.persist_iterations else {}),
+                                 **({"reaction_steps": args.reaction_steps} if args.reaction_steps else {}),
+                                 **({"action_noise": args.action_noise} if args.action_noise else {}))
     for m, rate in zip(res.magnitudes, res.success_rate.mean(axis=1)):
         print(f"{m:6.0f} N: searched recoveries stand in {rate:.0%} of the trials")
     return 0

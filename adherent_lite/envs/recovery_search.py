@@ -240,6 +240,30 @@ def _replay(env, actions: np.ndarray, trace: _Trace) -> tuple[bool, float | None
             return True, None
 
 
+def replay_recovery(magnitude: float, angle: float, actions: np.ndarray, action_noise: float = 0.0,
+                    noise_steps: int | None = None, noise_seed: int = 0, friction: float = 1.0,
+                    joint_noise_deg: float = 0.0, push_time: float = 3.0, check_time: float = 7.0,
+                    duration: float = 0.2, seed: int = 0) -> tuple[bool, float | None]:
+    """Replay searched ``actions`` (steps, 23) open loop from the push onset of the same protocol and seed.
+
+    ``action_noise`` (rad/s): std of Gaussian noise on the first ``noise_steps`` actions (default all),
+    drawn from ``noise_seed``; after the actions the references are held. Returns ``(stood, fall_time)``:
+    how sensitive a found recovery is to an imitation error.
+    """
+    actions = np.array(actions, float)
+    if actions.ndim != 2 or actions.shape[1] != N_CONTROLLED or not np.all(np.isfinite(actions)):
+        raise ValueError(f"actions must be a finite array of shape (steps, {N_CONTROLLED}); got {actions.shape}")
+    noise = as_positive(action_noise, "action_noise", allow_zero=True)
+    n = len(actions) if noise_steps is None else as_count(noise_steps, "noise_steps", minimum=0)
+    noisy = actions[:n] + noise * as_rng(noise_seed).standard_normal(actions[:n].shape)
+    actions[:n] = np.clip(noisy, -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY)
+    env, *_, obs = _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed)
+    try:
+        return _replay(env, actions, _Trace(obs))
+    finally:
+        env.close()
+
+
 def search_recovery(magnitude: float, angle: float, settings: CEMSettings = CEMSettings(), tail: float = 1.0,
                     friction: float = 1.0, joint_noise_deg: float = 0.0, push_time: float = 3.0,
                     check_time: float = 7.0, duration: float = 0.2, seed: int = 0) -> RecoverySearchResult:
@@ -264,7 +288,7 @@ def search_recovery(magnitude: float, angle: float, settings: CEMSettings = CEMS
 def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSettings = CEMSettings(iterations=3),
                               replan_steps: int = 4, control_time: float = 2.0, tail: float = 1.0,
                               persist_iterations: int = 0, executor=None, executor_probability: float = 1.0,
-                              friction: float = 1.0, joint_noise_deg: float = 0.0, push_time: float = 3.0,
+                              reaction_steps: int = 0, action_noise: float = 0.0, friction: float = 1.0, joint_noise_deg: float = 0.0, push_time: float = 3.0,
                               check_time: float = 7.0, duration: float = 0.2, seed: int = 0) -> RecoverySearchResult:
     """Sampling-based MPC with the simulator as its model, from the onset of a planar push.
 
@@ -277,6 +301,11 @@ def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSetti
     ``executor`` (a policy: ``predict(obs) -> action``, or a callable): in each replan segment it acts
     instead of the plan with probability ``executor_probability``, while the plan's actions are kept
     as ``planned`` (the labels of DAgger, Ross et al. 2011: the teacher's answer in the student's states).
+
+    Two robustness checks: for the first ``reaction_steps`` agent steps after the onset the
+    pre-push hold controller acts and no search runs (a policy sees a push only once it has moved the
+    robot), and ``action_noise`` (rad/s) is the std of Gaussian noise on every executed action, so
+    that each replan starts from a state its previous plan did not foresee.
     """
     replan_steps = as_count(replan_steps, "replan_steps")
     if replan_steps % settings.knot_steps:
@@ -286,12 +315,27 @@ def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSetti
     rng = as_rng(seed)
     act = None if executor is None else as_policy(executor)
     executor_probability = as_real(executor_probability, "executor_probability", low=0.0, high=1.0)
+    reaction_steps = as_count(reaction_steps, "reaction_steps", minimum=0)
+    noise = as_positive(action_noise, "action_noise", allow_zero=True)
+    noise_rng = np.random.default_rng(rng.integers(2**63)) if noise else None
     env, magnitude, angle, obs = _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed)
     until = settings.horizon_steps + int(round(tail / AGENT_DT))
     shift = replan_steps // settings.knot_steps
     executed, planned, searches, mean, trace = [], [], [], None, _Trace(obs)
     outcome = None  # (success, fall_time) once the episode has ended
+    hold = PostureReturnPolicy(PRE_PUSH_GAIN)
+
+    def execute(a, p):
+        a = np.clip(a + noise * noise_rng.standard_normal(N_CONTROLLED), -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY) if noise else a
+        executed.append(a)
+        planned.append(p)
+        _, _, terminated, truncated, info = trace.step(env, a)
+        return (not terminated, info["time"] if terminated else None) if terminated or truncated else None
+
     try:
+        while outcome is None and len(executed) < min(reaction_steps, control_steps):
+            a = hold.predict(trace.obs[-1])
+            outcome = execute(a, a)
         while outcome is None and len(executed) < control_steps:
             res = cem_search(env, settings, until, rng, mean=mean, extra_iterations=persist_iterations)
             searches.append(res)
@@ -299,11 +343,8 @@ def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSetti
             student = act is not None and rng.random() < executor_probability
             for p in plan[:min(replan_steps, control_steps - len(executed))]:
                 a = np.clip(np.asarray(act(trace.obs[-1]), float), -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY) if student else p
-                executed.append(a)
-                planned.append(p)
-                _, _, terminated, truncated, info = trace.step(env, a)
-                if terminated or truncated:
-                    outcome = (not terminated, info["time"] if terminated else None)
+                outcome = execute(a, p)
+                if outcome is not None:
                     break
             mean = np.vstack([res.knots[shift:], np.zeros((shift, N_CONTROLLED))])
         success, fall_time = outcome or _replay(env, np.zeros((0, N_CONTROLLED)), trace)
