@@ -42,6 +42,20 @@ def test_demos_are_written_resumed_and_read_back(tmp_path, monkeypatch):
         np.testing.assert_array_equal(f["actions"], f["executed"])  # no student: the search acted
         assert f["magnitude"] == pytest.approx(demos.magnitudes[0])
 
+    assert rd.replay_sensitivity(tmp_path, 0.0) == (2, 2)  # replayed in its own protocol, each stands again
+    calls = []
+
+    def fake_replay(magnitude, angle, actions, noise, steps, noise_seed, seed, **protocol):
+        calls.append((magnitude, seed, noise, steps, noise_seed, protocol["push_time"], protocol["check_time"]))
+        return noise_seed == 0, None
+
+    monkeypatch.setattr(rd, "replay_recovery", fake_replay)
+    assert rd.replay_sensitivity(tmp_path, 0.1, noise_steps=3, noise_seeds=2, trials=1) == (1, 2)
+    assert calls == [(demos.magnitudes[0], rd.demo_trials(1)[0]["seed"], 0.1, 3, k, 0.12, 0.4) for k in (0, 1)]
+    monkeypatch.undo()
+    with pytest.raises(FileNotFoundError, match="no stood"):
+        rd.replay_sensitivity(tmp_path / "none", 0.1)
+
     def never(job):
         raise AssertionError("finished trials must not be searched again")
 

@@ -30,11 +30,12 @@ from adherent_lite.envs.evaluation import progress_bar, trial_seeds
 from adherent_lite.envs.observation import N_CONTROLLED
 from adherent_lite.envs.policies import load_push_policy
 from adherent_lite.envs.recovery_grid import PROTOCOL, default_settings
-from adherent_lite.envs.recovery_search import CEMSettings, receding_horizon_recovery
+from adherent_lite.envs.recovery_search import CEMSettings, receding_horizon_recovery, replay_recovery
 
 DEMO_SEED = 10_000
 """Default seed of the demonstrations' trials (the chapter's evaluations use seeds 0 and 200)."""
-KEYS = ("observations", "actions", "executed", "success", "magnitude", "angle", "seed", "rollouts", "wall_s")
+KEYS = ("observations", "actions", "executed", "success", "magnitude", "angle", "seed", "rollouts", "wall_s",
+        *PROTOCOL)
 
 
 @dataclass(frozen=True)
@@ -70,7 +71,8 @@ def _record(job: dict) -> tuple[int, bytes]:
     n = len(r.actions)
     buf = io.BytesIO()
     np.savez(buf, observations=r.observations[:n].astype(np.float32), actions=r.planned.astype(np.float32),
-             executed=r.actions.astype(np.float32), success=r.success, magnitude=job["magnitude"], angle=job["angle"], seed=job["seed"], rollouts=r.rollouts,
+             executed=r.actions.astype(np.float32), success=r.success,
+             **{k: job["options"][k] for k in PROTOCOL}, magnitude=job["magnitude"], angle=job["angle"], seed=job["seed"], rollouts=r.rollouts,
              wall_s=time.perf_counter() - t0)
     return job["index"], buf.getvalue()
 
@@ -142,6 +144,30 @@ def load_recovery_demos(out_dir, successful_only: bool = True, skip_steps: int =
     cat = (lambda xs, d: np.concatenate(xs).astype(float) if xs else np.zeros((0, d)))
     return RecoveryDemos(cat(obs, 62), cat(act, N_CONTROLLED), len(files), len(obs), np.array(mags), np.array(angles),
                          np.array(success))
+
+
+def replay_sensitivity(out_dir, action_noise: float, noise_steps: int | None = None, noise_seeds: int = 3,
+                       trials: int | None = None) -> tuple[int, int]:
+    """How many open-loop replays of the stood demonstrations in ``out_dir`` still stand under action noise.
+
+    Each stood trial (the first ``trials`` of them) is replayed ``noise_seeds`` times from its own
+    push and initial state with N(0, ``action_noise``) rad/s on its first ``noise_steps`` executed
+    actions (:func:`~adherent_lite.envs.recovery_search.replay_recovery`). Returns ``(stood, replays)``.
+    The search did not ask for robustness, so this measures how exactly a student must imitate it.
+    """
+    files = [f for f in sorted(Path(out_dir).glob("demo_*.npz")) if bool(np.load(f)["success"])]
+    if not files:
+        raise FileNotFoundError(f"no stood demonstrations in {out_dir}")
+    files = files[:None if trials is None else as_count(trials, "trials")]
+    stood = replays = 0
+    for f in files:
+        with np.load(f) as d:
+            for k in range(as_count(noise_seeds, "noise_seeds") if action_noise else 1):
+                ok, _ = replay_recovery(float(d["magnitude"]), float(d["angle"]), d["executed"], action_noise,
+                                        noise_steps, noise_seed=k, seed=int(d["seed"]),
+                                        **{key: float(d[key]) for key in PROTOCOL})
+                stood, replays = stood + ok, replays + 1
+    return stood, replays
 
 
 def clone_recovery_policy(demos: RecoveryDemos, out_path, base=None, posture_states: int = 10_000,
