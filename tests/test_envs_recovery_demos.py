@@ -109,3 +109,23 @@ def test_cloning_fits_the_demonstrations_and_rejects_bad_input(tmp_path):
                              np.array([False]))
     with pytest.raises(ValueError, match="no pairs"):
         rd.clone_recovery_policy(empty, tmp_path / "r.pt", base=SHIPPED)
+
+
+def test_a_feedback_policy_is_recorded_in_the_same_protocol_as_the_control(tmp_path, monkeypatch):
+    from adherent_lite.envs import PostureReturnPolicy
+    from adherent_lite.envs.recovery_search import policy_recovery
+
+    short = dict(push_time=0.12, check_time=0.6)
+    calm = policy_recovery(PostureReturnPolicy(10.0), 60.0, 0.0, **short)
+    steps = int(round((0.6 - 0.12) / 0.04))
+    assert calm.success and calm.actions.shape == (steps, 23) and np.array_equal(calm.actions, calm.planned)
+    assert calm.observations.shape == (steps + 1, 62) and calm.rollouts == 0
+    np.testing.assert_allclose(calm.actions, PostureReturnPolicy(10.0).predict(calm.observations[:-1]), atol=1e-12)
+    knocked = policy_recovery(PostureReturnPolicy(10.0), 700.0, 0.0, push_time=0.12, check_time=3.0)
+    assert not knocked.success and 0.12 < knocked.fall_time < 3.0
+    with pytest.raises(TypeError, match="predict"):
+        policy_recovery("posture", 60.0, 0.0, **short)
+    monkeypatch.setattr(rd, "PROTOCOL", {**rd.PROTOCOL, **short})
+    demos = rd.record_policy_demos(PostureReturnPolicy(10.0), tmp_path, 60.0, directions=2)
+    assert demos.trials == demos.stood == 2 and len(demos.observations) == 2 * (steps - 1)
+    assert rd.replay_sensitivity(tmp_path, 0.0) == (2, 2)

@@ -30,7 +30,8 @@ from adherent_lite.envs.evaluation import progress_bar, trial_seeds
 from adherent_lite.envs.observation import N_CONTROLLED
 from adherent_lite.envs.policies import load_push_policy
 from adherent_lite.envs.recovery_grid import PROTOCOL, default_settings
-from adherent_lite.envs.recovery_search import CEMSettings, receding_horizon_recovery, replay_recovery
+from adherent_lite.envs.recovery_search import (CEMSettings, policy_recovery, receding_horizon_recovery,
+                                                replay_recovery)
 
 DEMO_SEED = 10_000
 """Default seed of the demonstrations' trials (the chapter's evaluations use seeds 0 and 200)."""
@@ -62,19 +63,39 @@ def demo_trials(trials: int, seed: int = DEMO_SEED, magnitudes=(150.0, 220.0)) -
             for i, ((u, v), s) in enumerate(zip(draws, trial_seeds(seed, trials)))]
 
 
+def _demo_bytes(r, seed: int, protocol: dict, wall_s: float) -> bytes:
+    n = len(r.actions)
+    buf = io.BytesIO()
+    np.savez(buf, observations=r.observations[:n].astype(np.float32), actions=r.planned.astype(np.float32),
+             executed=r.actions.astype(np.float32), success=r.success, **{k: protocol[k] for k in PROTOCOL},
+             magnitude=r.magnitude, angle=r.angle, seed=seed, rollouts=r.rollouts, wall_s=wall_s)
+    return buf.getvalue()
+
+
 def _record(job: dict) -> tuple[int, bytes]:
     t0 = time.perf_counter()
     options = dict(job["options"])
     if job["student"] is not None:
         options["executor"] = load_push_policy(job["student"])
     r = receding_horizon_recovery(job["magnitude"], job["angle"], job["settings"], seed=job["seed"], **options)
-    n = len(r.actions)
-    buf = io.BytesIO()
-    np.savez(buf, observations=r.observations[:n].astype(np.float32), actions=r.planned.astype(np.float32),
-             executed=r.actions.astype(np.float32), success=r.success,
-             **{k: job["options"][k] for k in PROTOCOL}, magnitude=job["magnitude"], angle=job["angle"], seed=job["seed"], rollouts=r.rollouts,
-             wall_s=time.perf_counter() - t0)
-    return job["index"], buf.getvalue()
+    return job["index"], _demo_bytes(r, job["seed"], job["options"], time.perf_counter() - t0)
+
+
+def record_policy_demos(policy, out_dir, magnitude: float, directions: int = 12, seed: int = 200) -> RecoveryDemos:
+    """The same files for a feedback ``policy`` (:func:`~adherent_lite.envs.recovery_search.policy_recovery`).
+
+    One trial per direction of a ``magnitude`` N planar push, with the first initial state of the
+    planar-push protocol of ``seed``: the control for :func:`replay_sensitivity`.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    directions = as_count(directions, "directions")
+    reset_seed = trial_seeds(seed, 1)[0]
+    for j in range(directions):
+        t0 = time.perf_counter()
+        r = policy_recovery(policy, magnitude, 2 * np.pi * j / directions, seed=reset_seed, **PROTOCOL)
+        atomic_write_bytes(out / f"demo_{j:05d}.npz", _demo_bytes(r, reset_seed, PROTOCOL, time.perf_counter() - t0))
+    return load_recovery_demos(out)
 
 
 def record_recovery_demos(out_dir, trials: int, seed: int = DEMO_SEED, magnitudes=(150.0, 220.0),

@@ -264,6 +264,29 @@ def replay_recovery(magnitude: float, angle: float, actions: np.ndarray, action_
         env.close()
 
 
+def policy_recovery(policy, magnitude: float, angle: float, friction: float = 1.0, joint_noise_deg: float = 0.0,
+                    push_time: float = 3.0, check_time: float = 7.0, duration: float = 0.2,
+                    seed: int = 0) -> RecoverySearchResult:
+    """A feedback ``policy`` (``predict(obs) -> action``) in the same push protocol as the searches, for comparison.
+
+    The hold controller acts until the push, then ``policy`` until ``check_time``; nothing is searched.
+    """
+    act = as_policy(policy)
+    env, magnitude, angle, obs = _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed)
+    trace, executed = _Trace(obs), []
+    try:
+        while True:
+            executed.append(np.clip(np.asarray(act(trace.obs[-1]), float), -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY))
+            _, _, terminated, truncated, info = trace.step(env, executed[-1])
+            if terminated or truncated:
+                break
+    finally:
+        env.close()
+    actions = np.array(executed)
+    return RecoverySearchResult(magnitude, angle, not terminated, info["time"] if terminated else None, actions, 0, [],
+                                *trace.arrays(), actions)
+
+
 def search_recovery(magnitude: float, angle: float, settings: CEMSettings = CEMSettings(), tail: float = 1.0,
                     friction: float = 1.0, joint_noise_deg: float = 0.0, push_time: float = 3.0,
                     check_time: float = 7.0, duration: float = 0.2, seed: int = 0) -> RecoverySearchResult:
