@@ -1,5 +1,7 @@
 """Searching the simulator for push recoveries (adherent_lite.envs.recovery_search): pieces vs oracles, seeds, errors."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -72,6 +74,20 @@ def test_cem_is_seeded_leaves_the_env_where_it_was_and_never_forgets_its_best():
     again, stood = score_future(env, knot_actions(runs[0].knots, TINY.horizon_steps, TINY.knot_steps), 30)
     assert again == pytest.approx(runs[0].score, abs=1e-6) and stood == runs[0].stood  # the best replays
     env.close()
+
+
+def test_a_robust_candidate_scores_its_worst_future():
+    env = protocol_env(1.0, 0.0, 10.0, None)
+    env.reset(seed=0, options={"pushes": [Push(0.0, 0.2, (30.0, 0.0, 0.0), "root_link")]})
+    still = CEMSettings(population=2, elites=1, iterations=1, horizon=0.4, initial_std=1e-6)
+    plain = cem_search(env, still, 25, np.random.default_rng(0))
+    shaken = cem_search(env, replace(still, robust_draws=3, robust_noise=3.0), 25, np.random.default_rng(0))
+    assert plain.stood and plain.rollouts == 2 and shaken.rollouts == 6
+    assert shaken.score < plain.score and not shaken.stood  # the same near-zero plans, shaken at the bound, fall
+    env.close()
+    for kwargs, match in [(dict(robust_draws=0), "robust_draws"), (dict(robust_noise=-0.1), "robust_noise")]:
+        with pytest.raises(ValueError, match=match):
+            CEMSettings(**kwargs)
 
 
 def test_searches_replay_in_the_protocol_and_reject_bad_input():

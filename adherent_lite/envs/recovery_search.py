@@ -59,6 +59,10 @@ class CEMSettings:
     min_std: float = 0.05
     smoothing: float = 0.4
     """Weight of the elites' fit in each update (the rest keeps the previous mean and std)."""
+    robust_draws: int = 1
+    """Futures per candidate: the plan itself, then with N(0, ``robust_noise``) rad/s on its actions (the
+    same draws for every candidate of an iteration); the candidate scores its worst future."""
+    robust_noise: float = 0.0
 
     def __post_init__(self):
         as_count(self.population, "population", minimum=2)
@@ -71,6 +75,8 @@ class CEMSettings:
         as_positive(self.initial_std, "initial_std")
         as_positive(self.min_std, "min_std", allow_zero=True)
         as_real(self.smoothing, "smoothing", low=0.0, high=1.0)
+        as_count(self.robust_draws, "robust_draws")
+        as_positive(self.robust_noise, "robust_noise", allow_zero=True)
         if self.horizon_steps < 1:
             raise ValueError(f"horizon must be at least one agent step ({AGENT_DT} s); got {self.horizon}")
 
@@ -147,10 +153,15 @@ def cem_search(env, settings: CEMSettings, until_steps: int, rng: np.random.Gene
                               -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY)
             samples[0] = mean
             scores, stood = np.empty(st.population), np.zeros(st.population, bool)
+            draws = [0.0] + [st.robust_noise * rng.standard_normal((T, N_CONTROLLED)) for _ in range(st.robust_draws - 1)]
             for i, x in enumerate(samples):
-                env.restore_state(snapshot)
-                scores[i], stood[i] = score_future(env, knot_actions(x, T, st.knot_steps), until_steps)
-            result.rollouts += st.population
+                plan = knot_actions(x, T, st.knot_steps)
+                futures = []
+                for d in draws:
+                    env.restore_state(snapshot)
+                    futures.append(score_future(env, np.clip(plan + d, -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY), until_steps))
+                scores[i], stood[i] = min(futures)
+            result.rollouts += st.population * st.robust_draws
             order = np.argsort(-scores, kind="stable")
             if scores[order[0]] > result.score:
                 result.knots, result.score, result.stood = samples[order[0]].copy(), float(scores[order[0]]), bool(stood[order[0]])
