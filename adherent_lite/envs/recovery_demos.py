@@ -4,10 +4,15 @@
 its model stands most 200 N pushes that the trained policy does not. This module turns that search
 into a **teacher**: :func:`record_recovery_demos` runs it on random planar pushes (magnitude and
 direction drawn per trial, initial states from seeds disjoint from the evaluation's) and saves, per
-trial, the observations the robot produced and the reference velocities the search executed, one
-``.npz`` file each (written atomically, so an interrupted run resumes at the first missing file).
-:func:`load_recovery_demos` stacks the (observation, action) pairs of the trials that stood, for
-behaviour cloning with :func:`adherent_lite.envs.warm_start.clone_into_actor`.
+trial, the observations the robot produced and the reference velocities the search chose, one
+``.npz`` file each (written atomically, so an interrupted run resumes at the first missing file);
+with a ``student`` policy acting while the search labels, the same call is a DAgger round.
+:func:`load_recovery_demos` stacks the (observation, action) pairs of the trials that stood and
+:func:`clone_recovery_policy` fits an actor to them (behaviour cloning).
+
+:func:`replay_sensitivity` replays the recorded actions open loop with a little noise: how exactly a
+student would have to imitate them. :func:`record_policy_demos` records a feedback policy's recoveries
+in the same format, as its control.
 
 Command line: ``adherent-lite record-recoveries --out DIR --trials 40 --jobs 2``.
 """
@@ -28,10 +33,12 @@ from adherent_lite.atomic_files import atomic_write_bytes
 from adherent_lite.checks import as_count, as_real
 from adherent_lite.envs.evaluation import progress_bar, trial_seeds
 from adherent_lite.envs.observation import N_CONTROLLED
-from adherent_lite.envs.policies import load_push_policy
+from adherent_lite.envs.policies import (PostureReturnPolicy, load_pretrained_push_policy, load_push_policy,
+                                         save_push_policy)
 from adherent_lite.envs.recovery_grid import PROTOCOL, default_settings
 from adherent_lite.envs.recovery_search import (CEMSettings, policy_recovery, receding_horizon_recovery,
                                                 replay_recovery)
+from adherent_lite.envs.warm_start import clone_into_actor, collect_teacher_states
 
 DEMO_SEED = 10_000
 """Default seed of the demonstrations' trials (the chapter's evaluations use seeds 0 and 200)."""
@@ -41,7 +48,7 @@ KEYS = ("observations", "actions", "executed", "success", "magnitude", "angle", 
 
 @dataclass(frozen=True)
 class RecoveryDemos:
-    """Stacked demonstrations: the (observation, executed action) pairs of the trials that stood."""
+    """Stacked demonstrations: the (observation, the search's action) pairs of the trials that stood."""
 
     observations: np.ndarray  # (N, 62)
     actions: np.ndarray  # (N, 23) reference velocities, rad/s
@@ -167,6 +174,11 @@ def load_recovery_demos(out_dir, successful_only: bool = True, skip_steps: int =
                          np.array(success))
 
 
+def _stood(path: Path) -> bool:
+    with np.load(path) as d:
+        return bool(d["success"])
+
+
 def replay_sensitivity(out_dir, action_noise: float, noise_steps: int | None = None, noise_seeds: int = 3,
                        trials: int | None = None) -> tuple[int, int]:
     """How many open-loop replays of the stood demonstrations in ``out_dir`` still stand under action noise.
@@ -176,7 +188,7 @@ def replay_sensitivity(out_dir, action_noise: float, noise_steps: int | None = N
     actions (:func:`~adherent_lite.envs.recovery_search.replay_recovery`). Returns ``(stood, replays)``.
     The search did not ask for robustness, so this measures how exactly a student must imitate it.
     """
-    files = [f for f in sorted(Path(out_dir).glob("demo_*.npz")) if bool(np.load(f)["success"])]
+    files = [f for f in sorted(Path(out_dir).glob("demo_*.npz")) if _stood(f)]
     if not files:
         raise FileNotFoundError(f"no stood demonstrations in {out_dir}")
     files = files[:None if trials is None else as_count(trials, "trials")]
@@ -203,9 +215,6 @@ def clone_recovery_policy(demos: RecoveryDemos, out_path, base=None, posture_sta
     nobody pushes. ``base`` must not normalize observations (the warm start's actors do not). Returns
     the training summary, also stored in the file's metadata.
     """
-    from adherent_lite.envs.policies import PostureReturnPolicy, load_pretrained_push_policy, save_push_policy
-    from adherent_lite.envs.warm_start import clone_into_actor, collect_teacher_states
-
     if not isinstance(demos, RecoveryDemos):
         raise TypeError(f"demos must be a RecoveryDemos (load_recovery_demos); got {type(demos).__name__}")
     if len(demos.observations) == 0:
@@ -213,8 +222,8 @@ def clone_recovery_policy(demos: RecoveryDemos, out_path, base=None, posture_sta
     policy = load_pretrained_push_policy(base)
     if policy.obs_stats is not None:
         raise ValueError("base normalizes observations; clone_recovery_policy fits raw observations")
-    obs, act = [np.repeat(demos.observations, as_count(demo_repeats, "demo_repeats"), axis=0)], \
-        [np.repeat(demos.actions, demo_repeats, axis=0)]
+    repeats = as_count(demo_repeats, "demo_repeats")
+    obs, act = [np.repeat(demos.observations, repeats, axis=0)], [np.repeat(demos.actions, repeats, axis=0)]
     if as_count(posture_states, "posture_states", minimum=0):
         o, a = collect_teacher_states(PostureReturnPolicy(10.0), posture_states, seed=seed,
                                       env_kwargs=dict(pushes=False), progress=progress)
