@@ -322,7 +322,8 @@ def search_recovery(magnitude: float, angle: float, settings: CEMSettings = CEMS
 def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSettings = CEMSettings(iterations=3),
                               replan_steps: int = 4, control_time: float = 2.0, tail: float = 1.0,
                               persist_iterations: int = 0, executor=None, executor_probability: float = 1.0,
-                              reaction_steps: int = 0, action_noise: float = 0.0, friction: float = 1.0, joint_noise_deg: float = 0.0, push_time: float = 3.0,
+                              reaction_steps: int = 0, action_noise: float = 0.0,
+                              friction: float = 1.0, joint_noise_deg: float = 0.0, push_time: float = 3.0,
                               check_time: float = 7.0, duration: float = 0.2, seed: int = 0) -> RecoverySearchResult:
     """Sampling-based MPC with the simulator as its model, from the onset of a planar push.
 
@@ -360,7 +361,8 @@ def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSetti
     hold = PostureReturnPolicy(PRE_PUSH_GAIN)
 
     def execute(a, p):
-        a = np.clip(a + noise * noise_rng.standard_normal(N_CONTROLLED), -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY) if noise else a
+        if noise:
+            a = np.clip(a + noise * noise_rng.standard_normal(N_CONTROLLED), -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY)
         executed.append(a)
         planned.append(p)
         _, _, terminated, truncated, info = trace.step(env, a)
