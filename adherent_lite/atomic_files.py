@@ -12,6 +12,7 @@ b'abc'
 
 from __future__ import annotations
 
+import csv
 import io
 import os
 from pathlib import Path
@@ -38,3 +39,27 @@ def atomic_torch_save(obj, path: str | os.PathLike) -> Path:
     path = Path(path)
     atomic_write_bytes(path, data.getvalue())
     return path
+
+
+def atomic_write_csv(path: str | os.PathLike, fields, rows) -> None:
+    """Write ``rows`` (dicts with the keys ``fields``) as a CSV with that header, atomically."""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, list(fields), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_bytes(path, buf.getvalue().encode())
+
+
+def read_csv_rows(path: str | os.PathLike, fields, what: str) -> list[dict]:
+    """The rows of a CSV written by :func:`atomic_write_csv` with exactly the header ``fields``; [] if absent.
+
+    ``what`` names the file's kind in the error raised for another header.
+    """
+    path = Path(path)
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        if tuple(reader.fieldnames or ()) != tuple(fields):
+            raise ValueError(f"{path} is not a {what} CSV: columns {reader.fieldnames}, expected {list(fields)}")
+        return list(reader)

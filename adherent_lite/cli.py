@@ -94,6 +94,8 @@ DELEGATED = {
                       "fine-tune a MANN on its own joint-state rollouts (multi-step loss, ours)"),
     "search-recovery": ("adherent_lite.envs.recovery_grid", "search_recovery_main",
                         "search the simulator for recoveries from planar pushes (sampling MPC; a feasibility measurement)"),
+    "search-standing": ("adherent_lite.envs.standing_search", "search_standing_main",
+                        "search the pushless training episodes for a way to stand (sampling MPC; a feasibility measurement)"),
     "record-recoveries": ("adherent_lite.envs.recovery_demos", "record_recoveries_main",
                           "save searched recoveries from random planar pushes as demonstrations (DIR of .npz)"),
 }

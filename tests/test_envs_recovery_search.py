@@ -59,6 +59,27 @@ def test_score_counts_time_up_and_a_calm_end():
     env.close()
 
 
+def test_a_hold_policy_ends_the_future_as_if_it_acted_itself():
+    from adherent_lite.envs.policies import PostureReturnPolicy
+
+    env, hold = protocol_env(1.0, 2.0, 10.0, None), PostureReturnPolicy(10.0)
+    obs, _ = env.reset(seed=3)
+    snapshot, plan = env.save_state(), np.full((3, 23), 0.3)
+    score, stood = score_future(env, plan, 12, hold=hold, obs=obs)
+    env.restore_state(snapshot)
+    o = obs
+    for k in range(12):  # the oracle: the same actions, stepped by hand
+        o, *_ = env.step(plan[k] if k < 3 else hold.predict(o))
+    v = np.linalg.norm(env.measurements.com_velocity)
+    assert stood and score == pytest.approx(12 * AGENT_DT + 1 - v, abs=1e-6)
+    env.restore_state(snapshot)
+    assert score_future(env, plan, 12)[0] != pytest.approx(score, abs=1e-9)  # holding the references is another future
+    with pytest.raises(ValueError, match="needs obs"):
+        score_future(env, plan, 12, hold=hold)
+    env.discard_state(snapshot)
+    env.close()
+
+
 def test_cem_is_seeded_leaves_the_env_where_it_was_and_never_forgets_its_best():
     env = protocol_env(1.0, 0.0, 10.0, None)
     env.reset(seed=0, options={"pushes": [Push(0.0, 0.2, (300.0, 0.0, 0.0), "root_link")]})

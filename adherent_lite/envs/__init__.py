@@ -23,7 +23,9 @@ pinocchio are imported only when an environment is built)::
   (cross-entropy planning, open loop or receding horizon; ours), and
   :mod:`adherent_lite.envs.recovery_grid` — the same over the planar-push grid, resumable, and
   :mod:`adherent_lite.envs.recovery_demos` — its recoveries as demonstrations for behaviour cloning and
-  DAgger (ours).
+  DAgger (ours), and
+  :mod:`adherent_lite.envs.standing_search` — the same search from the start of pushless training
+  episodes: can their initial state be survived at all (ours).
 """
 
 from __future__ import annotations
@@ -60,6 +62,8 @@ _EXPORTS = {
     "receding_horizon_recovery": "recovery_search", "searched_recovery_grid": "recovery_grid",
     "load_searched_recoveries": "recovery_grid", "record_recovery_demos": "recovery_demos",
     "load_recovery_demos": "recovery_demos", "clone_recovery_policy": "recovery_demos", "RecoveryDemos": "recovery_demos",
+    "receding_horizon_standing": "standing_search", "searched_standing": "standing_search",
+    "load_searched_standing": "standing_search",
 }
 
 __all__ = ["ENV_ID", *_EXPORTS]

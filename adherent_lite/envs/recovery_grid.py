@@ -13,16 +13,14 @@ Command line: ``adherent-lite search-recovery --out FILE.csv --magnitudes 200 --
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
-import io
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from adherent_lite.atomic_files import atomic_write_bytes
+from adherent_lite.atomic_files import atomic_write_csv, read_csv_rows
 from adherent_lite.checks import as_choice, as_count
 from adherent_lite.envs.evaluation import PlanarPushResult, progress_bar, protocol_values, trial_seeds
 from adherent_lite.envs.recovery_search import CEMSettings, receding_horizon_recovery, search_recovery
@@ -49,21 +47,11 @@ def _run_trial(job: dict) -> dict:
 
 
 def _read_rows(path: Path) -> list[dict]:
-    if not path.exists():
-        return []
-    with open(path, newline="") as f:
-        reader = csv.DictReader(f)
-        if tuple(reader.fieldnames or ()) != FIELDS:
-            raise ValueError(f"{path} is not a searched-recovery CSV: columns {reader.fieldnames}, expected {list(FIELDS)}")
-        return list(reader)
+    return read_csv_rows(path, FIELDS, "searched-recovery")
 
 
 def _write_rows(path: Path, rows: list[dict]) -> None:
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, FIELDS, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(sorted(rows, key=lambda r: (float(r["magnitude"]), int(r["direction"]), int(r["trial"]))))
-    atomic_write_bytes(path, buf.getvalue().encode())
+    atomic_write_csv(path, FIELDS, sorted(rows, key=lambda r: (float(r["magnitude"]), int(r["direction"]), int(r["trial"]))))
 
 
 def searched_recovery_grid(out, magnitudes, directions: int = 12, trials: int = 1, seed: int = 0, method: str = "mpc",

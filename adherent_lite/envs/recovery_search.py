@@ -103,14 +103,20 @@ def knot_actions(knots: np.ndarray, steps: int, knot_steps: int) -> np.ndarray:
     return np.clip((1 - w) * knots[k] + w * upper, -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY)
 
 
-def score_future(env, actions: np.ndarray, until_steps: int) -> tuple[float, bool]:
-    """Play ``actions`` then zero velocities from the env's current state for ``until_steps`` agent steps.
+def score_future(env, actions: np.ndarray, until_steps: int, hold=None, obs=None) -> tuple[float, bool]:
+    """Play ``actions`` then ``hold`` from the env's current state for ``until_steps`` agent steps.
 
+    ``hold``: what acts after the actions, a policy (``predict(obs) -> action``) fed from ``obs``, the
+    observation of the current state; None: zero velocities (the references are held).
     Returns ``(score, stood)``: the time (s) the robot stayed up, plus ``1 - min(|v_CoM|, 1)`` if it stood.
     """
+    act = None if hold is None else as_policy(hold)
+    if act is not None and obs is None:
+        raise ValueError("a hold policy needs obs, the observation of the env's current state")
     zero = np.zeros(N_CONTROLLED)
     for k in range(until_steps):
-        _, _, terminated, truncated, _ = env.step(actions[k] if k < len(actions) else zero)
+        a = actions[k] if k < len(actions) else zero if act is None else act(obs)
+        obs, _, terminated, truncated, _ = env.step(a)
         if terminated:
             return (k + 1) * AGENT_DT, False
         if truncated:
@@ -133,12 +139,13 @@ class CEMResult:
 
 
 def cem_search(env, settings: CEMSettings, until_steps: int, rng: np.random.Generator,
-               mean: np.ndarray | None = None, extra_iterations: int = 0) -> CEMResult:
+               mean: np.ndarray | None = None, extra_iterations: int = 0, hold=None) -> CEMResult:
     """CEM from the env's current instant (restored before every candidate); the env ends there too.
 
     ``mean`` (K, 23) warm-starts the search (default zeros); the first candidate of each iteration is
-    the current mean. ``until_steps`` agent steps are scored per candidate. After
-    ``settings.iterations``, up to ``extra_iterations`` more run while no candidate has stood.
+    the current mean. ``until_steps`` agent steps are scored per candidate, ``hold`` acting after the
+    plan (:func:`score_future`). After ``settings.iterations``, up to ``extra_iterations`` more run
+    while no candidate has stood.
     """
     st, K, T = settings, settings.knots, settings.horizon_steps
     mean = np.zeros((K, N_CONTROLLED)) if mean is None else np.array(mean, float)
@@ -158,8 +165,9 @@ def cem_search(env, settings: CEMSettings, until_steps: int, rng: np.random.Gene
                 plan = knot_actions(x, T, st.knot_steps)
                 futures = []
                 for d in draws:
-                    env.restore_state(snapshot)
-                    futures.append(score_future(env, np.clip(plan + d, -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY), until_steps))
+                    obs = env.restore_state(snapshot)
+                    futures.append(score_future(env, np.clip(plan + d, -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY),
+                                                until_steps, hold, obs))
                 scores[i], stood[i] = min(futures)
             result.rollouts += st.population * st.robust_draws
             order = np.argsort(-scores, kind="stable")
@@ -176,6 +184,31 @@ def cem_search(env, settings: CEMSettings, until_steps: int, rng: np.random.Gene
         env.restore_state(snapshot)
         env.discard_state(snapshot)
     return result
+
+
+def replanned_segments(env, settings: CEMSettings, until_steps: int, rng: np.random.Generator, replan_steps: int,
+                       persist_iterations: int = 0, hold=None):
+    """Receding horizon: yield ``(search, plan)`` for the env's current state, forever.
+
+    Each search is :func:`cem_search` (``persist_iterations`` more while nothing stood, ``hold`` after
+    the plan), warm-started with the previous best plan shifted by ``replan_steps``; ``plan`` is its
+    best plan, ``(settings.horizon_steps, 23)`` actions. The caller executes its first
+    ``replan_steps`` (or others) before asking for the next one.
+    """
+    replan_steps = as_count(replan_steps, "replan_steps")
+    if replan_steps % settings.knot_steps:
+        raise ValueError(f"replan_steps ({replan_steps}) must be a multiple of knot_steps ({settings.knot_steps})")
+    persist_iterations = as_count(persist_iterations, "persist_iterations", minimum=0)
+    shift = replan_steps // settings.knot_steps
+
+    def segments():
+        mean = None
+        while True:
+            res = cem_search(env, settings, until_steps, rng, mean=mean, extra_iterations=persist_iterations, hold=hold)
+            yield res, knot_actions(res.knots, settings.horizon_steps, settings.knot_steps)
+            mean = np.vstack([res.knots[shift:], np.zeros((shift, N_CONTROLLED))])
+
+    return segments()
 
 
 @dataclass
@@ -342,9 +375,6 @@ def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSetti
     robot), and ``action_noise`` (rad/s) is the std of Gaussian noise on every executed action, so
     that each replan starts from a state its previous plan did not foresee.
     """
-    replan_steps = as_count(replan_steps, "replan_steps")
-    if replan_steps % settings.knot_steps:
-        raise ValueError(f"replan_steps ({replan_steps}) must be a multiple of knot_steps ({settings.knot_steps})")
     control_steps = int(round(as_positive(control_time, "control_time") / AGENT_DT))
     tail = as_positive(tail, "tail", allow_zero=True)
     rng = as_rng(seed)
@@ -355,8 +385,7 @@ def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSetti
     noise_rng = np.random.default_rng(rng.integers(2**63)) if noise else None
     env, magnitude, angle, obs = _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed)
     until = settings.horizon_steps + int(round(tail / AGENT_DT))
-    shift = replan_steps // settings.knot_steps
-    executed, planned, searches, mean, trace = [], [], [], None, _Trace(obs)
+    executed, planned, searches, trace = [], [], [], _Trace(obs)
     outcome = None  # (success, fall_time) once the episode has ended
     hold = PostureReturnPolicy(PRE_PUSH_GAIN)
 
@@ -369,20 +398,19 @@ def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSetti
         return (not terminated, info["time"] if terminated else None) if terminated or truncated else None
 
     try:
+        segments = replanned_segments(env, settings, until, rng, replan_steps, persist_iterations)
         while outcome is None and len(executed) < min(reaction_steps, control_steps):
             a = hold.predict(trace.obs[-1])
             outcome = execute(a, a)
         while outcome is None and len(executed) < control_steps:
-            res = cem_search(env, settings, until, rng, mean=mean, extra_iterations=persist_iterations)
+            res, plan = next(segments)
             searches.append(res)
-            plan = knot_actions(res.knots, settings.horizon_steps, settings.knot_steps)
             student = act is not None and rng.random() < executor_probability
             for p in plan[:min(replan_steps, control_steps - len(executed))]:
                 a = np.clip(np.asarray(act(trace.obs[-1]), float), -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY) if student else p
                 outcome = execute(a, p)
                 if outcome is not None:
                     break
-            mean = np.vstack([res.knots[shift:], np.zeros((shift, N_CONTROLLED))])
         success, fall_time = outcome or _replay(env, np.zeros((0, N_CONTROLLED)), trace)
     finally:
         env.close()
