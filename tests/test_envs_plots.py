@@ -106,3 +106,17 @@ def test_time_standing_counts_the_window_for_survivors_and_fall_times_otherwise(
     with pytest.raises(ValueError, match="empty"):
         plot_time_standing({}, 200.0)
     plt.close("all")
+
+
+def test_standing_episodes_plot_the_episode_length_for_survivors():
+    from adherent_lite.envs.evaluation import StandingResult
+    from adherent_lite.envs.plots import plot_standing_episodes
+
+    a = StandingResult(20.0, np.array([True, False, True]), np.array([np.nan, 1.5, np.nan]))
+    b = StandingResult(20.0, np.array([False]), np.array([0.7]))
+    ax = plot_standing_episodes({"a": a, "b": b})
+    np.testing.assert_allclose(ax.lines[0].get_ydata(), [20.0, 1.5, 20.0])
+    np.testing.assert_allclose(ax.lines[1].get_ydata(), [0.7])
+    with pytest.raises(ValueError, match="empty"):
+        plot_standing_episodes({})
+    plt.close("all")

@@ -28,6 +28,22 @@ def test_search_then_hold_and_the_episode_is_the_one_evaluate_standing_runs():
                            progress=False)
     assert st.success.tolist() == [True]
     np.testing.assert_allclose(np.array(seen), r.observations[:-1], atol=1e-6)  # restoring is exact to ~1e-9
+    assert ss.replay_standing(r.actions[:r.searched_steps], seed, episode_length=0.4) == (True, None)
+
+
+def test_a_replay_without_actions_is_the_hold_itself_and_its_noise_is_seeded():
+    seed = trial_seeds(1000, 3)[2]  # an episode the posture hold falls in, about 1 s after the start
+    hold = evaluate_standing(PostureReturnPolicy(PRE_PUSH_GAIN), episodes=3, episode_length=1.5, seed=1000, progress=False)
+    stood, fall = ss.replay_standing(np.zeros((0, 23)), seed, episode_length=1.5)
+    assert not stood and not hold.success[2] and fall == pytest.approx(hold.fall_times[2])
+    noisy = [ss.replay_standing(np.zeros((10, 23)), seed, action_noise=1.0, noise_seed=s, episode_length=1.5)
+             for s in (4, 4)]
+    assert noisy[0] == noisy[1]
+    for bad, match in [(np.zeros((3, 22)), "shape"), (np.full((3, 23), np.nan), "finite")]:
+        with pytest.raises(ValueError, match=match):
+            ss.replay_standing(bad, seed)
+    with pytest.raises(ValueError, match="action_noise"):
+        ss.replay_standing(np.zeros((1, 23)), seed, action_noise=-1.0)
 
 
 def test_the_search_is_seeded():
@@ -56,8 +72,11 @@ def test_grid_resumes_reads_back_and_rejects_malformed_files(tmp_path, monkeypat
     monkeypatch.setattr(ss, "receding_horizon_standing", fake)
     out = tmp_path / "standing.csv"
     seeds = trial_seeds(5, 3)
-    res = ss.searched_standing(out, episodes=3, seed=5, episode_length=2.0, progress=False)
+    res = ss.searched_standing(out, episodes=3, seed=5, episode_length=2.0, progress=False, record_dir=tmp_path / "rec")
     assert calls == seeds and res.episode_length == 2.0
+    for k, s in enumerate(seeds):  # the searched actions (2 of 3 steps), seed and outcome of each episode
+        with np.load(tmp_path / "rec" / f"episode_{k:03d}.npz") as f:
+            assert f["actions"].shape == (2, 23) and int(f["reset_seed"]) == s and bool(f["stood"]) == (s % 2 == 0)
     assert res.success.tolist() == [s % 2 == 0 for s in seeds]
     assert np.array_equal(np.isnan(res.fall_times), res.success)
     again = ss.searched_standing(out, episodes=3, seed=5, episode_length=2.0, progress=False)  # nothing left to run
@@ -84,6 +103,6 @@ def test_command_line_runs_the_grid(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(ss, "receding_horizon_standing", lambda seed, episode_length, **o: seen.append(o) or
                         ss.StandingSearchResult(True, None, np.zeros((1, 23)), 1, 1, np.zeros((2, 62))))
     assert main(["search-standing", "--out", str(tmp_path / "s.csv"), "--episodes", "2", "--control-time", "1.5",
-                 "--persist-iterations", "3"]) == 0
-    assert seen == [dict(control_time=1.5, persist_iterations=3)] * 2
+                 "--tail", "2.5", "--persist-iterations", "3"]) == 0
+    assert seen == [dict(control_time=1.5, tail=2.5, persist_iterations=3)] * 2
     assert "stood the whole 20 s in 2/2 episodes" in capsys.readouterr().out

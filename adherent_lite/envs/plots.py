@@ -199,3 +199,27 @@ def plot_consecutive_pushes(result, ax=None, title: str | None = None):
     ax.set(xlabel="push duration (s)", ylabel="push magnitude (N)")
     ax.set_title(title or f"pushes on {result.link}", fontsize=9)
     return ax, image
+
+
+def plot_standing_episodes(results: dict, ax=None, title: str | None = None):
+    """Time stood (s, log scale) per episode of a standing test, one marker series per controller.
+
+    ``results`` maps labels to :class:`~adherent_lite.envs.evaluation.StandingResult` of the same
+    episodes (an episode that stood to the end counts its ``episode_length``; it may have fewer
+    episodes than another result: the first ones). Returns the axes.
+    """
+    import matplotlib.pyplot as plt
+
+    if not results:
+        raise ValueError("results is empty: pass {label: StandingResult}")
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.5, 3.2))
+    markers = "osD^vx+"
+    for k, (label, r) in enumerate(results.items()):
+        t = np.where(r.success, r.episode_length, r.fall_times)
+        ax.plot(np.arange(len(t)), t, ls="none", marker=markers[k % len(markers)], mfc="none", label=label)
+    ax.set_yscale("log")
+    ax.set(xlabel="episode", ylabel="time stood (s)")
+    ax.set_title(title or "time stood per episode", fontsize=9)
+    ax.legend(fontsize=7)
+    return ax

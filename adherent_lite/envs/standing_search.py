@@ -7,14 +7,16 @@ falls within about 2 s of the start, while it lands. :func:`receding_horizon_sta
 simulator whether a controller that knows the model exactly can stand there: the sampling MPC of
 :mod:`adherent_lite.envs.recovery_search` (CEM over reference-velocity sequences, replanned every
 ``replan_steps`` from the state reached) runs from the first agent step for ``control_time`` s; every
-candidate future ends with the posture-return hold, which then takes over until the episode ends.
-Nothing it uses is hidden from a policy: the initial state is in the first observation.
+candidate future ends with the posture-return hold and is scored over ``tail`` s of it; the last
+plan is executed whole, and the hold then takes over until the episode ends. Nothing it uses is
+hidden from a policy: the initial state is in the first observation. :func:`replay_standing` replays
+a searched landing with noise on its actions: how closely a student would have to imitate it.
 
 :func:`searched_standing` runs it on the episodes of :func:`~adherent_lite.envs.evaluate_standing`
 (same seeds, so the same initial states and randomized robots the policies are measured on), one CSV
 row per finished episode through an atomic replace, so an interrupted run resumes;
 :func:`load_searched_standing` reads it back as a :class:`~adherent_lite.envs.evaluation.StandingResult`.
-Command line: ``adherent-lite search-standing --out FILE.csv --episodes 16 --seed 1000 --jobs 2``.
+Command line: ``adherent-lite search-standing --out FILE.csv --episodes 12 --seed 1000 --jobs 2``.
 
 >>> r = receding_horizon_standing(CEMSettings(population=2, elites=1, iterations=1, horizon=0.08, knot_steps=2),
 ...                               replan_steps=2, control_time=0.08, tail=0.0, persist_iterations=0,
@@ -27,16 +29,19 @@ Command line: ``adherent-lite search-standing --out FILE.csv --episodes 16 --see
 from __future__ import annotations
 
 import argparse
+import io
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from itertools import count
 from pathlib import Path
 
 import numpy as np
 
-from adherent_lite.atomic_files import atomic_write_csv, read_csv_rows
+from adherent_lite.atomic_files import atomic_write_bytes, atomic_write_csv, read_csv_rows
 from adherent_lite.checks import as_count, as_positive, as_rng
-from adherent_lite.envs.config import AGENT_DT
+from adherent_lite.envs.config import AGENT_DT, MAX_JOINT_VELOCITY
+from adherent_lite.envs.observation import N_CONTROLLED
 from adherent_lite.envs.evaluation import StandingResult, progress_bar, trial_seeds
 from adherent_lite.envs.policies import PostureReturnPolicy
 from adherent_lite.envs.push_recovery import PushRecoveryEnv
@@ -60,7 +65,7 @@ class StandingSearchResult:
 
 
 def receding_horizon_standing(settings: CEMSettings = STANDING_SETTINGS, replan_steps: int = 4,
-                              control_time: float = 3.0, tail: float = 1.5, persist_iterations: int = 8,
+                              control_time: float = 2.0, tail: float = 3.5, persist_iterations: int = 8,
                               hold_gain: float = PRE_PUSH_GAIN, episode_length: float = 20.0, seed: int = 0,
                               search_seed: int = 0, env_kwargs: dict | None = None) -> StandingSearchResult:
     """Sampling MPC with a perfect model from the start of a pushless training episode (reset seed ``seed``).
@@ -104,27 +109,63 @@ def receding_horizon_standing(settings: CEMSettings = STANDING_SETTINGS, replan_
                                 min(searched, len(actions)), rollouts, np.array(observations))
 
 
+def replay_standing(actions, seed: int, action_noise: float = 0.0, noise_seed: int = 0,
+                    hold_gain: float = PRE_PUSH_GAIN, episode_length: float = 20.0,
+                    env_kwargs: dict | None = None) -> tuple[bool, float | None]:
+    """Replay searched ``actions`` (steps, 23) open loop in the episode of reset seed ``seed``, then the hold.
+
+    ``action_noise`` (rad/s): std of Gaussian noise on every replayed action (from ``noise_seed``);
+    the posture-return hold of gain ``hold_gain`` acts after them, on what it observes, as in the
+    search. Returns ``(stood, fall_time)``: how much imitation error a searched landing tolerates.
+    """
+    actions = np.array(actions, float)
+    if actions.ndim != 2 or actions.shape[1] != N_CONTROLLED or not np.all(np.isfinite(actions)):
+        raise ValueError(f"actions must be a finite array of shape (steps, {N_CONTROLLED}); got {actions.shape}")
+    noise = as_positive(action_noise, "action_noise", allow_zero=True)
+    actions = np.clip(actions + noise * as_rng(noise_seed).standard_normal(actions.shape),
+                      -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY)
+    hold = PostureReturnPolicy(hold_gain)
+    env = PushRecoveryEnv(**{**dict(pushes=False, episode_length=as_positive(episode_length, "episode_length")),
+                             **(env_kwargs or {})})
+    try:
+        obs, _ = env.reset(seed=seed)
+        for k in count():
+            obs, _, terminated, truncated, info = env.step(actions[k] if k < len(actions) else hold.predict(obs))
+            if terminated or truncated:
+                return not terminated, info["time"] if terminated else None
+    finally:
+        env.close()
+
+
 def _run_episode(job: dict) -> dict:
     t0 = time.perf_counter()
     r = receding_horizon_standing(episode_length=job["episode_length"], seed=job["reset_seed"], **job["options"])
+    if job["record_dir"] is not None:
+        buf = io.BytesIO()
+        np.savez_compressed(buf, actions=r.actions[:r.searched_steps], reset_seed=job["reset_seed"],
+                            observations=r.observations.astype(np.float32), stood=r.stood)
+        atomic_write_bytes(Path(job["record_dir"]) / f"episode_{job['episode']:03d}.npz", buf.getvalue())
     return {**{k: job[k] for k in ("episode", "episodes", "seed", "episode_length")}, "stood": int(r.stood),
             "fall_time": "" if r.fall_time is None else round(float(r.fall_time), 3),
             "searched_steps": r.searched_steps, "rollouts": r.rollouts, "wall_s": round(time.perf_counter() - t0, 1)}
 
 
 def searched_standing(out, episodes: int = 16, seed: int = 0, episode_length: float = 20.0, jobs: int = 1,
-                      progress: bool | None = None, **options) -> StandingResult:
+                      progress: bool | None = None, record_dir=None, **options) -> StandingResult:
     """:func:`receding_horizon_standing` on each episode of ``evaluate_standing(..., episodes, episode_length, seed)``.
 
     Episodes already in ``out`` are kept (the file must be of the same ``episodes``, ``seed`` and
     ``episode_length``); ``options`` go to :func:`receding_horizon_standing`; ``jobs`` worker processes.
+    ``record_dir``: also save each episode's searched actions (for :func:`replay_standing`),
+    its observations, reset seed and outcome as ``episode_KKK.npz`` there.
     """
     out, episodes, jobs = Path(out), as_count(episodes, "episodes"), as_count(jobs, "jobs")
     episode_length = as_positive(episode_length, "episode_length")
     rows = _read_rows(out)
     _check_protocol(out, rows, episodes, seed, episode_length)
     done = {int(r["episode"]) for r in rows}
-    todo = [dict(episode=k, episodes=episodes, seed=seed, episode_length=episode_length, reset_seed=s, options=options)
+    todo = [dict(episode=k, episodes=episodes, seed=seed, episode_length=episode_length, reset_seed=s, options=options,
+                 record_dir=None if record_dir is None else str(record_dir))
             for k, s in enumerate(trial_seeds(seed, episodes)) if k not in done]
     with progress_bar(len(todo), "searched standing", progress) as bar:
         pool = ProcessPoolExecutor(max_workers=jobs) if jobs > 1 else None
@@ -174,12 +215,17 @@ def search_standing_main(argv=None) -> int:
     parser.add_argument("--episodes", type=int, default=16)
     parser.add_argument("--seed", type=int, default=0, help="the evaluate_standing seed whose episodes are searched")
     parser.add_argument("--episode-length", type=float, default=20.0, help="seconds")
-    parser.add_argument("--control-time", type=float, default=3.0, help="seconds of replanning from the start")
+    parser.add_argument("--control-time", type=float, default=2.0, help="seconds of replanning from the start")
+    parser.add_argument("--tail", type=float, default=3.5,
+                        help="seconds of the posture hold after each plan that a candidate is scored over")
     parser.add_argument("--persist-iterations", type=int, default=8,
                         help="up to this many more CEM iterations in a replan where no candidate stood")
+    parser.add_argument("--record-dir", default=None, help="also save each episode's searched actions there (.npz)")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
     args = parser.parse_args(argv)
     res = searched_standing(args.out, args.episodes, args.seed, args.episode_length, args.jobs, progress=True,
-                            control_time=args.control_time, persist_iterations=args.persist_iterations)
+                            record_dir=args.record_dir,
+                            control_time=args.control_time, tail=args.tail,
+                            persist_iterations=args.persist_iterations)
     print(f"searched: stood the whole {res.episode_length:g} s in {int(res.success.sum())}/{len(res.success)} episodes")
     return 0
