@@ -59,6 +59,26 @@ def test_score_counts_time_up_and_a_calm_end():
     env.close()
 
 
+def test_the_posture_term_rewards_ending_near_the_postural():
+    env = protocol_env(1.0, 2.0, 10.0, None)
+    env.reset(seed=1)
+    snapshot = env.save_state()
+    plain, _ = score_future(env, np.zeros((0, 23)), 10)
+    m = env.measurements
+    e = np.linalg.norm(m.joint_positions - m.postural)  # the oracle: the end state's distance, measured by hand
+    env.restore_state(snapshot)
+    scored, stood = score_future(env, np.zeros((0, 23)), 10, posture_scale=0.5)
+    assert stood and 0.0 < e < 0.5 and scored == pytest.approx(plain + 1.0 - e / 0.5, abs=1e-6)
+    env.restore_state(snapshot)
+    far, _ = score_future(env, np.full((10, 23), 0.5), 10, posture_scale=0.5)  # 0.2 rad per joint off: no bonus
+    env.restore_state(snapshot)
+    assert far == pytest.approx(score_future(env, np.full((10, 23), 0.5), 10)[0], abs=1e-6)
+    with pytest.raises(ValueError, match="posture_scale"):
+        CEMSettings(posture_scale=-1.0)
+    env.discard_state(snapshot)
+    env.close()
+
+
 def test_a_hold_policy_ends_the_future_as_if_it_acted_itself():
     from adherent_lite.envs.policies import PostureReturnPolicy
 

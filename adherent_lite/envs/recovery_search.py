@@ -63,6 +63,9 @@ class CEMSettings:
     """Futures per candidate: the plan itself, then with N(0, ``robust_noise``) rad/s on its actions (the
     same draws for every candidate of an iteration); the candidate scores its worst future."""
     robust_noise: float = 0.0
+    posture_scale: float = 0.0
+    """If > 0, a future that stood also gains ``1 - min(|s - s_bar_0| / posture_scale, 1)`` (rad, the 23
+    controlled joints at its end): among survivors, those that end nearer the postural win."""
 
     def __post_init__(self):
         as_count(self.population, "population", minimum=2)
@@ -77,6 +80,7 @@ class CEMSettings:
         as_real(self.smoothing, "smoothing", low=0.0, high=1.0)
         as_count(self.robust_draws, "robust_draws")
         as_positive(self.robust_noise, "robust_noise", allow_zero=True)
+        as_positive(self.posture_scale, "posture_scale", allow_zero=True)
         if self.horizon_steps < 1:
             raise ValueError(f"horizon must be at least one agent step ({AGENT_DT} s); got {self.horizon}")
 
@@ -103,12 +107,14 @@ def knot_actions(knots: np.ndarray, steps: int, knot_steps: int) -> np.ndarray:
     return np.clip((1 - w) * knots[k] + w * upper, -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY)
 
 
-def score_future(env, actions: np.ndarray, until_steps: int, hold=None, obs=None) -> tuple[float, bool]:
+def score_future(env, actions: np.ndarray, until_steps: int, hold=None, obs=None,
+                 posture_scale: float = 0.0) -> tuple[float, bool]:
     """Play ``actions`` then ``hold`` from the env's current state for ``until_steps`` agent steps.
 
     ``hold``: what acts after the actions, a policy (``predict(obs) -> action``) fed from ``obs``, the
     observation of the current state; None: zero velocities (the references are held).
-    Returns ``(score, stood)``: the time (s) the robot stayed up, plus ``1 - min(|v_CoM|, 1)`` if it stood.
+    Returns ``(score, stood)``: the time (s) the robot stayed up, plus ``1 - min(|v_CoM|, 1)`` if it
+    stood, plus ``1 - min(|s - s_bar_0| / posture_scale, 1)`` then if ``posture_scale`` > 0.
     """
     act = None if hold is None else as_policy(hold)
     if act is not None and obs is None:
@@ -121,8 +127,11 @@ def score_future(env, actions: np.ndarray, until_steps: int, hold=None, obs=None
             return (k + 1) * AGENT_DT, False
         if truncated:
             break
-    v = float(np.linalg.norm(env.measurements.com_velocity))
-    return until_steps * AGENT_DT + 1.0 - min(v, 1.0), True
+    m = env.measurements
+    score = until_steps * AGENT_DT + 1.0 - min(float(np.linalg.norm(m.com_velocity)), 1.0)
+    if posture_scale > 0:
+        score += 1.0 - min(float(np.linalg.norm(m.joint_positions - m.postural)) / posture_scale, 1.0)
+    return score, True
 
 
 @dataclass
@@ -167,7 +176,7 @@ def cem_search(env, settings: CEMSettings, until_steps: int, rng: np.random.Gene
                 for d in draws:
                     obs = env.restore_state(snapshot)
                     futures.append(score_future(env, np.clip(plan + d, -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY),
-                                                until_steps, hold, obs))
+                                                until_steps, hold, obs, st.posture_scale))
                 scores[i], stood[i] = min(futures)
             result.rollouts += st.population * st.robust_draws
             order = np.argsort(-scores, kind="stable")

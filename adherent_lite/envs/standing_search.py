@@ -47,8 +47,11 @@ from adherent_lite.envs.policies import PostureReturnPolicy
 from adherent_lite.envs.push_recovery import PushRecoveryEnv
 from adherent_lite.envs.recovery_search import PRE_PUSH_GAIN, CEMSettings, replanned_segments
 
-STANDING_SETTINGS = CEMSettings(population=24, iterations=2, horizon=1.2)
-"""The search of the planar-push grids (24 candidates x 2 iterations of 1.2 s plans per replan)."""
+STANDING_SETTINGS = CEMSettings(population=24, iterations=2, horizon=1.2, posture_scale=1.0)
+"""The search of the planar-push grids (24 candidates x 2 iterations of 1.2 s plans per replan), with
+the posture term: a future that ends 1 rad or more from the postural earns nothing for its end state.
+Without it the search catches the landing in a stance the hold cannot get out of (feet 0.57 m apart
+in one episode, a fall 7 s after the hand-over)."""
 FIELDS = ("episode", "episodes", "seed", "episode_length", "stood", "fall_time", "searched_steps", "rollouts", "wall_s")
 
 
