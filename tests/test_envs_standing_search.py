@@ -46,6 +46,19 @@ def test_a_replay_without_actions_is_the_hold_itself_and_its_noise_is_seeded():
         ss.replay_standing(np.zeros((1, 23)), seed, action_noise=-1.0)
 
 
+def test_a_policys_recorded_actions_replay_to_its_own_episode():
+    seed = trial_seeds(1000, 3)[2]
+    hold = PostureReturnPolicy(PRE_PUSH_GAIN)
+    acts = ss.policy_actions(hold, seed, steps=10, episode_length=1.5)
+    assert acts.shape == (10, 23)
+    by_itself = evaluate_standing(hold, episodes=3, episode_length=1.5, seed=1000, progress=False)
+    stood, fall = ss.replay_standing(acts, seed, episode_length=1.5)  # its 10 actions, then itself again
+    assert not stood and fall == pytest.approx(by_itself.fall_times[2])
+    assert len(ss.policy_actions(hold, seed, steps=1000, episode_length=1.5)) == round(by_itself.fall_times[2] / 0.04)
+    with pytest.raises(ValueError, match="steps"):
+        ss.policy_actions(hold, seed, steps=0)
+
+
 def test_the_search_is_seeded():
     seed = trial_seeds(1000, 1)[0]
     a, b, c = (ss.receding_horizon_standing(seed=seed, search_seed=s, **KW).actions for s in (1, 1, 2))

@@ -57,6 +57,13 @@ def protocol_values(x, name: str, positive: bool = False) -> np.ndarray:
     return arr
 
 
+def standing_env(episode_length: float, env_kwargs: dict | None = None) -> PushRecoveryEnv:
+    """The environment of the standing test: training defaults (§4.1.3) without pushes, ``episode_length`` s."""
+    if not (np.isfinite(episode_length) and episode_length > 0):
+        raise ValueError(f"episode_length must be a finite number > 0; got {episode_length}")
+    return PushRecoveryEnv(**{**dict(pushes=False, episode_length=float(episode_length)), **(env_kwargs or {})})
+
+
 def protocol_env(friction, joint_noise_deg, episode_length, env_kwargs) -> PushRecoveryEnv:
     """The deterministic environment of the §4.3.3 protocols: no randomization, no random pushes."""
     return PushRecoveryEnv(**{**dict(randomize=False, pushes=False, friction=float(friction), delay=0.0,
@@ -183,9 +190,7 @@ def evaluate_standing(policy, episodes: int = 20, episode_length: float = 150.0,
     ``seed``'s spawned sequence.
     """
     episodes = as_count(episodes, "episodes")
-    if not (np.isfinite(episode_length) and episode_length > 0):
-        raise ValueError(f"episode_length must be a finite number > 0; got {episode_length}")
-    env = PushRecoveryEnv(**{**dict(pushes=False, episode_length=float(episode_length)), **(env_kwargs or {})})
+    env = standing_env(episode_length, env_kwargs)
     success = np.zeros(episodes, bool)
     fall_times = np.full(episodes, np.nan)
     try:

@@ -107,6 +107,14 @@ def knot_actions(knots: np.ndarray, steps: int, knot_steps: int) -> np.ndarray:
     return np.clip((1 - w) * knots[k] + w * upper, -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY)
 
 
+def check_actions(actions) -> np.ndarray:
+    """``actions`` as a float array of reference velocities, shape (steps, 23), all finite (a copy)."""
+    actions = np.array(actions, float)
+    if actions.ndim != 2 or actions.shape[1] != N_CONTROLLED or not np.all(np.isfinite(actions)):
+        raise ValueError(f"actions must be a finite array of shape (steps, {N_CONTROLLED}); got {actions.shape}")
+    return actions
+
+
 def score_future(env, actions: np.ndarray, until_steps: int, hold=None, obs=None,
                  posture_scale: float = 0.0) -> tuple[float, bool]:
     """Play ``actions`` then ``hold`` from the env's current state for ``until_steps`` agent steps.
@@ -303,9 +311,7 @@ def replay_recovery(magnitude: float, angle: float, actions: np.ndarray, action_
     drawn from ``noise_seed``; after the actions the references are held. Returns ``(stood, fall_time)``:
     how sensitive a found recovery is to an imitation error.
     """
-    actions = np.array(actions, float)
-    if actions.ndim != 2 or actions.shape[1] != N_CONTROLLED or not np.all(np.isfinite(actions)):
-        raise ValueError(f"actions must be a finite array of shape (steps, {N_CONTROLLED}); got {actions.shape}")
+    actions = check_actions(actions)
     noise = as_positive(action_noise, "action_noise", allow_zero=True)
     n = len(actions) if noise_steps is None else as_count(noise_steps, "noise_steps", minimum=0)
     noisy = actions[:n] + noise * as_rng(noise_seed).standard_normal(actions[:n].shape)

@@ -10,7 +10,8 @@ simulator whether a controller that knows the model exactly can stand there: the
 candidate future ends with the posture-return hold and is scored over ``tail`` s of it; the last
 plan is executed whole, and the hold then takes over until the episode ends. Nothing it uses is
 hidden from a policy: the initial state is in the first observation. :func:`replay_standing` replays
-a searched landing with noise on its actions: how closely a student would have to imitate it.
+a searched landing with noise on its actions: how closely a student would have to imitate it
+(:func:`policy_actions` records a feedback policy's landing, the control).
 
 :func:`searched_standing` runs it on the episodes of :func:`~adherent_lite.envs.evaluate_standing`
 (same seeds, so the same initial states and randomized robots the policies are measured on), one CSV
@@ -42,10 +43,9 @@ from adherent_lite.atomic_files import atomic_write_bytes, atomic_write_csv, rea
 from adherent_lite.checks import as_count, as_positive, as_rng
 from adherent_lite.envs.config import AGENT_DT, MAX_JOINT_VELOCITY
 from adherent_lite.envs.observation import N_CONTROLLED
-from adherent_lite.envs.evaluation import StandingResult, progress_bar, trial_seeds
+from adherent_lite.envs.evaluation import StandingResult, as_policy, progress_bar, standing_env, trial_seeds
 from adherent_lite.envs.policies import PostureReturnPolicy
-from adherent_lite.envs.push_recovery import PushRecoveryEnv
-from adherent_lite.envs.recovery_search import PRE_PUSH_GAIN, CEMSettings, replanned_segments
+from adherent_lite.envs.recovery_search import PRE_PUSH_GAIN, CEMSettings, check_actions, replanned_segments
 
 STANDING_SETTINGS = CEMSettings(population=24, iterations=2, horizon=1.2, posture_scale=1.0)
 """The search of the planar-push grids (24 candidates x 2 iterations of 1.2 s plans per replan), with
@@ -85,8 +85,7 @@ def receding_horizon_standing(settings: CEMSettings = STANDING_SETTINGS, replan_
     until = settings.horizon_steps + int(round(as_positive(tail, "tail", allow_zero=True) / AGENT_DT))
     hold = PostureReturnPolicy(hold_gain)
     rng = as_rng(search_seed)
-    env = PushRecoveryEnv(**{**dict(pushes=False, episode_length=as_positive(episode_length, "episode_length")),
-                             **(env_kwargs or {})})
+    env = standing_env(episode_length, env_kwargs)
     try:
         obs, _ = env.reset(seed=seed)
         segments = replanned_segments(env, settings, until, rng, replan_steps, persist_iterations, hold=hold)
@@ -121,15 +120,12 @@ def replay_standing(actions, seed: int, action_noise: float = 0.0, noise_seed: i
     the posture-return hold of gain ``hold_gain`` acts after them, on what it observes, as in the
     search. Returns ``(stood, fall_time)``: how much imitation error a searched landing tolerates.
     """
-    actions = np.array(actions, float)
-    if actions.ndim != 2 or actions.shape[1] != N_CONTROLLED or not np.all(np.isfinite(actions)):
-        raise ValueError(f"actions must be a finite array of shape (steps, {N_CONTROLLED}); got {actions.shape}")
+    actions = check_actions(actions)
     noise = as_positive(action_noise, "action_noise", allow_zero=True)
     actions = np.clip(actions + noise * as_rng(noise_seed).standard_normal(actions.shape),
                       -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY)
     hold = PostureReturnPolicy(hold_gain)
-    env = PushRecoveryEnv(**{**dict(pushes=False, episode_length=as_positive(episode_length, "episode_length")),
-                             **(env_kwargs or {})})
+    env = standing_env(episode_length, env_kwargs)
     try:
         obs, _ = env.reset(seed=seed)
         for k in count():
@@ -138,6 +134,26 @@ def replay_standing(actions, seed: int, action_noise: float = 0.0, noise_seed: i
                 return not terminated, info["time"] if terminated else None
     finally:
         env.close()
+
+
+def policy_actions(policy, seed: int, steps: int, episode_length: float = 20.0,
+                   env_kwargs: dict | None = None) -> np.ndarray:
+    """The first ``steps`` actions (fewer if it falls) a feedback ``policy`` takes in the episode of reset seed ``seed``.
+
+    The control of :func:`replay_standing`: a feedback policy's own landing, to be replayed open loop.
+    """
+    act, steps = as_policy(policy), as_count(steps, "steps")
+    env, actions = standing_env(episode_length, env_kwargs), []
+    try:
+        obs, _ = env.reset(seed=seed)
+        while len(actions) < steps:
+            actions.append(np.clip(np.asarray(act(obs), float), -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY))
+            obs, _, terminated, truncated, _ = env.step(actions[-1])
+            if terminated or truncated:
+                break
+    finally:
+        env.close()
+    return np.array(actions).reshape(-1, N_CONTROLLED)
 
 
 def _run_episode(job: dict) -> dict:
