@@ -59,6 +59,23 @@ def _train_push(args) -> int:
     if args.objective is not None:
         overrides["objective"] = args.objective
     warm_start = None if args.warm_start is None or args.resume else {"gain": args.warm_start}
+    env_kwargs = {name: float(value) for name, value in (("episode_length", args.episode_length),
+                                                          ("push_magnitude", args.push_magnitude)) if value is not None}
+    if args.exploration_std is not None:
+        if not args.exploration_std > 0:
+            print(f"adherent-lite train-push: error: --exploration-std must be > 0; got {args.exploration_std}",
+                  file=sys.stderr)
+            return 2
+        overrides["exploration_std"] = args.exploration_std
+    if env_kwargs:
+        from adherent_lite.envs.config import PushRecoveryConfig
+
+        try:
+            PushRecoveryConfig(**env_kwargs)
+        except ValueError as err:
+            print(f"adherent-lite train-push: error: {err}", file=sys.stderr)
+            return 2
+        overrides["env_kwargs"] = env_kwargs
     if args.ray is not None:
         from adherent_lite.rl.cluster import check_address, require_ray
 
@@ -96,6 +113,8 @@ DELEGATED = {
                         "search the simulator for recoveries from planar pushes (sampling MPC; a feasibility measurement)"),
     "search-standing": ("adherent_lite.envs.standing_search", "search_standing_main",
                         "search the pushless training episodes for a way to stand (sampling MPC; a feasibility measurement)"),
+    "landing-table": ("adherent_lite.envs.landing", "landing_table_main",
+                      "where the DCM starts against the feet in the standing test's episodes, and who stood them"),
     "record-recoveries": ("adherent_lite.envs.recovery_demos", "record_recoveries_main",
                           "save searched recoveries from random planar pushes as demonstrations (DIR of .npz)"),
 }
@@ -138,6 +157,15 @@ def main(argv=None) -> int:
     train.add_argument("--warm-start", type=float, default=None, metavar="GAIN",
                        help="behaviour-clone the actor onto a posture-return teacher of this gain (1/s) before PPO "
                             "(ours, not the thesis'; a new run only)")
+    train.add_argument("--exploration-std", type=float, default=None, metavar="RAD_S",
+                       help="set the policy's exploration std to RAD_S before training, also on --resume (ours; the "
+                            "std stays learned)")
+    train.add_argument("--episode-length", type=float, default=None, metavar="SECONDS",
+                       help="truncate the training episodes after SECONDS (default 150, the thesis'; returns are "
+                            "bootstrapped at truncation). Not stored in checkpoints: repeat it on --resume")
+    train.add_argument("--push-magnitude", type=float, default=None, metavar="NEWTONS",
+                       help="force of the random pushes (default 200 N, the thesis'; 0: no pushes). Not stored in "
+                            "checkpoints: repeat it on --resume")
     train.set_defaults(func=_train_push)
     for name, (_, _, help_text) in DELEGATED.items():
         sub.add_parser(name, help=f"{help_text} (see adherent-lite {name} --help)", add_help=False)

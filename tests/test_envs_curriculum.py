@@ -155,3 +155,16 @@ def test_cli_train_push_passes_the_recipe(monkeypatch, tmp_path, capsys):
     assert cli.main(["train-push", "--out", out, "--ray", "local", "--workers", "3", "--steps", "10"]) == 0
     assert calls[-1][1]["ray_address"] == "local" and calls[-1][1]["n_workers"] == 3
     assert "ignored" in capsys.readouterr().err
+    # Episode length and push force reach the environments (also on --resume: checkpoints do not keep them).
+    assert cli.main(["train-push", "--out", out, "--resume", "--episode-length", "6", "--push-magnitude", "0",
+                     "--exploration-std", "0.08"]) == 0
+    assert calls[-1][1]["env_kwargs"] == dict(episode_length=6.0, push_magnitude=0.0)
+    assert calls[-1][1]["exploration_std"] == 0.08
+    n = len(calls)
+    assert cli.main(["train-push", "--out", out, "--episode-length", "0"]) == 2
+    assert cli.main(["train-push", "--out", out, "--push-magnitude", "-5"]) == 2
+    assert cli.main(["train-push", "--out", out, "--exploration-std", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "episode_length must be a finite number > 0" in err and "push_magnitude must be" in err
+    assert "--exploration-std must be > 0" in err
+    assert len(calls) == n

@@ -1,5 +1,7 @@
 """Evaluation protocols of §4.3.3, policy files and episode recordings (tiny grids: they are slow)."""
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -163,6 +165,15 @@ def test_train_push_recovery_writes_logs_policy_and_resumes(tmp_path):
     np.testing.assert_allclose(load_push_policy(tmp_path / "push_recovery_policy.pt").predict(obs), ppo.predict(obs),
                                rtol=1e-5, atol=1e-6)
     ppo.close()
+    # exploration_std replaces the learned std of a resumed run (nothing left to train: it stays as set).
+    ppo = train_push_recovery(tmp_path, total_timesteps=40, resume=True, exploration_std=0.05, **kw)
+    np.testing.assert_allclose(ppo.policy.log_std.detach().exp().numpy(), 0.05, rtol=1e-6)
+    assert ppo.policy.log_std.requires_grad
+    ppo.close()
+    assert json.loads((tmp_path / "train_info.json").read_text())["exploration_std_set"] == 0.05
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="exploration_std"):
+            train_push_recovery(tmp_path, total_timesteps=40, resume=True, exploration_std=bad, **kw)
 
 
 def test_evaluate_standing_on_the_training_distribution():

@@ -120,3 +120,18 @@ def test_standing_episodes_plot_the_episode_length_for_survivors():
     with pytest.raises(ValueError, match="empty"):
         plot_standing_episodes({})
     plt.close("all")
+
+
+def test_landing_difficulty_bars_are_the_binned_shares():
+    from adherent_lite.envs.landing import LandingTable
+    from adherent_lite.envs.plots import plot_landing_difficulty
+
+    table = LandingTable(0, 8.0, np.zeros(4), np.array([-0.05, -0.01, 0.01, 0.2]),
+                         {"a": np.array([True, False, False, False]), "b": np.array([True, True, True, False])})
+    ax = plot_landing_difficulty(table, [-np.inf, 0.0, 0.1])
+    heights = [p.get_height() for p in ax.patches]
+    np.testing.assert_allclose(heights, [0.5, 0.0, 1.0, 1.0])  # a per bin, then b per bin (0.2 m lies beyond)
+    assert "2 ep." in ax.get_xticklabels()[0].get_text() and "1 ep." in ax.get_xticklabels()[1].get_text()
+    with pytest.raises(ValueError, match="increasing"):
+        plot_landing_difficulty(table, [0.1, 0.0])
+    plt.close("all")

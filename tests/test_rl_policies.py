@@ -28,6 +28,13 @@ def test_fixed_and_learned_std():
     assert all(p is not fixed.log_std for p in fixed.parameters())
     torch.testing.assert_close(fixed.log_std.exp(), torch.full((2,), 0.3))
     assert "log_std" in fixed.state_dict()  # saved with checkpoints either way
+    for pi in (learned, fixed):
+        pi.set_std(0.07)
+        torch.testing.assert_close(pi.distribution(torch.zeros(1, 2)).stddev, torch.full((1, 2), 0.07))
+    assert learned.log_std.requires_grad and not fixed.log_std.requires_grad
+    for bad in (0.0, -0.1, float("inf")):
+        with pytest.raises(ValueError, match="std"):
+            learned.set_std(bad)
 
 
 def test_initialization_is_seeded_and_orthogonal():

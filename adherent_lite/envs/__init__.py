@@ -25,7 +25,8 @@ pinocchio are imported only when an environment is built)::
   :mod:`adherent_lite.envs.recovery_demos` — its recoveries as demonstrations for behaviour cloning and
   DAgger (ours), and
   :mod:`adherent_lite.envs.standing_search` — the same search from the start of pushless training
-  episodes: can their initial state be survived at all (ours).
+  episodes: can their initial state be survived at all (ours), and
+  :mod:`adherent_lite.envs.landing` — where their DCM starts against the feet (ours).
 """
 
 from __future__ import annotations
@@ -64,6 +65,8 @@ _EXPORTS = {
     "load_recovery_demos": "recovery_demos", "clone_recovery_policy": "recovery_demos", "RecoveryDemos": "recovery_demos",
     "receding_horizon_standing": "standing_search", "searched_standing": "standing_search",
     "load_searched_standing": "standing_search",
+    "initial_excursions": "landing", "landing_table": "landing", "LandingTable": "landing",
+    "success_by_excursion": "landing", "load_landing_table": "landing", "save_landing_table": "landing",
 }
 
 __all__ = ["ENV_ID", *_EXPORTS]

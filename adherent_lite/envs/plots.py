@@ -223,3 +223,31 @@ def plot_standing_episodes(results: dict, ax=None, title: str | None = None):
     ax.set_title(title or "time stood per episode", fontsize=9)
     ax.legend(fontsize=7)
     return ax
+
+
+def plot_landing_difficulty(table, edges, ax=None, title: str | None = None):
+    """Share of episodes stood per bin of the DCM's excursion at the reset, one bar group per bin and a
+    bar per controller of ``table`` (a :class:`~adherent_lite.envs.landing.LandingTable`), with each
+    bin's episode count on the axis. Returns the axes."""
+    import matplotlib.pyplot as plt
+
+    from adherent_lite.envs.landing import success_by_excursion
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.5, 3.2))
+    e = np.asarray(edges, dtype=float)
+    width = 0.8 / max(len(table.stood), 1)
+    for k, (name, stood) in enumerate(table.stood.items()):
+        rates, counts = success_by_excursion(table.dcm_excursion, stood, e)
+        ax.bar(np.arange(len(counts)) + (k - 0.5 * (len(table.stood) - 1)) * width, np.nan_to_num(rates), width,
+               label=name)
+
+    def edge(x):
+        return "−∞" if x == -np.inf else "∞" if x == np.inf else f"{100 * x:g}"
+
+    ax.set_xticks(np.arange(len(counts)), [f"[{edge(a)}, {edge(b)})\n{n} ep." for a, b, n in zip(e, e[1:], counts)],
+                  fontsize=7)
+    ax.set(xlabel="DCM excursion from the feet at the reset (cm; > 0: outside)", ylabel="share stood", ylim=(0, 1))
+    ax.set_title(title or "standing by initial DCM excursion", fontsize=9)
+    ax.legend(fontsize=7)
+    return ax

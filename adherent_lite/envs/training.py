@@ -33,6 +33,7 @@ import time
 from pathlib import Path
 
 from adherent_lite.budget import THESIS_TIMESTEPS
+from adherent_lite.checks import as_real
 from adherent_lite.envs.curriculum import Curriculum, target_config
 from adherent_lite.envs.policies import POLICY_FILE, export_ppo, load_push_policy, save_push_policy
 from adherent_lite.envs.push_recovery import PushRecoveryEnv
@@ -51,7 +52,7 @@ def train_push_recovery(out_dir, total_timesteps: int = THESIS_TIMESTEPS, n_envs
                         resume: bool = False, env_kwargs: dict | None = None, checkpoint_every: int = 10,
                         progress: bool | None = None, curriculum: Curriculum | bool | None = None,
                         warm_start: dict | None = None, ray_address: str | None = None, n_workers: int | None = None,
-                        **ppo_overrides):
+                        exploration_std: float | None = None, **ppo_overrides):
     """Train (or, with ``resume=True``, continue training) a push-recovery policy; returns the PPO.
 
     ``n_envs`` defaults to the number of CPU cores; ``ppo_overrides`` change preset hyperparameters
@@ -90,6 +91,8 @@ def train_push_recovery(out_dir, total_timesteps: int = THESIS_TIMESTEPS, n_envs
         curriculum = Curriculum(target=target_config(env_kwargs))
     elif curriculum not in (None, False) and not isinstance(curriculum, Curriculum):
         raise TypeError(f"curriculum must be a Curriculum, True or None; got {type(curriculum).__name__}")
+    if exploration_std is not None:
+        exploration_std = as_real(exploration_std, "exploration_std", 0.0, low_open=True)
     if warm_start is not None and not isinstance(warm_start, dict):
         raise TypeError(f"warm_start must be a dict of options or None; got {type(warm_start).__name__}")
     warm_info = None
@@ -104,6 +107,8 @@ def train_push_recovery(out_dir, total_timesteps: int = THESIS_TIMESTEPS, n_envs
         ppo = PPO.from_preset("thesis_push_recovery", env_fn, seed=seed, backend=backend, **{**vector, **ppo_overrides})
         if warm_start is not None:
             warm_info = _warm_start(ppo, warm_start, env_kwargs, seed, progress)
+    if exploration_std is not None:
+        ppo.policy.set_std(exploration_std)
     if curriculum:
         curriculum.restore(ppo.history)
         curriculum.apply(ppo)
@@ -120,7 +125,7 @@ def train_push_recovery(out_dir, total_timesteps: int = THESIS_TIMESTEPS, n_envs
             "backend": "vector" if backend is None else f"ray {ray_address} ({n_workers} workers)",
             "ppo_config": {k: v for k, v in ppo.config.items() if isinstance(v, (int, float, str, bool, type(None)))},
             "iterations": ppo.iteration, "curriculum": repr(curriculum) if curriculum else None,
-            "warm_start": warm_info}
+            "warm_start": warm_info, "exploration_std_set": exploration_std}
     export_ppo(ppo, out / POLICY_FILE, metadata={k: info[k] for k in ("total_timesteps", "seed", "n_envs")})
     (out / INFO_FILE).write_text(json.dumps(info, indent=2, default=str))
     return ppo

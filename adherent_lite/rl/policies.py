@@ -122,6 +122,12 @@ class GaussianPolicy(nn.Module):
         mean = self.mean_net(obs)
         return gaussian_log_prob(actions, mean, self.log_std)
 
+    def set_std(self, std: float) -> None:
+        """Set sigma to ``std`` (> 0) on every action dimension, in place (learned or not, it stays so)."""
+        std = as_real(std, "std", 0.0, low_open=True)
+        with torch.no_grad():
+            self.log_std.fill_(math.log(std))
+
     def entropy(self) -> torch.Tensor:
         """Differential entropy of the Gaussian (state-independent): sum(log sigma) + m/2 log(2 pi e)."""
         return self.log_std.sum() + 0.5 * self.act_dim * math.log(2.0 * math.pi * math.e)
