@@ -144,8 +144,15 @@ def test_explained_variance():
 
 def test_losses_reject_bad_inputs():
     r, a = torch.ones(3), torch.ones(3)
-    with pytest.raises(ValueError, match="ratio must be positive"):
+    with pytest.raises(ValueError, match="ratio must be >= 0"):
         surrogate_objective(torch.tensor([1.0, -1.0, 1.0]), a)
+    # An underflowed ratio (a sample the new policy finds e^-200 times less likely) is a valid 0.
+    lp_new = torch.tensor([0.0, -200.0, 0.0], requires_grad=True)
+    r0 = likelihood_ratio(lp_new, torch.zeros(3))
+    assert r0[1] == 0.0
+    obj = clipped_surrogate_objective(r0, a, 0.2)
+    obj.backward()
+    assert torch.isfinite(obj) and lp_new.grad[1] == 0.0
     with pytest.raises(ValueError, match="same shape"):
         clipped_surrogate_objective(r, torch.ones(4), 0.2)
     with pytest.raises(ValueError, match="clip must be > 0"):

@@ -68,9 +68,13 @@ def _same_shape(a: torch.Tensor, b: torch.Tensor, na: str, nb: str) -> None:
 
 
 def _check_ratio(ratio) -> torch.Tensor:
+    """A likelihood ratio: finite and >= 0. Zero is allowed: exp(log pi - log pi_old) underflows to 0
+    (float32: below about e^-103) once an update has moved the mean many standard deviations away
+    from a sample, which a small policy std makes common (measured: std 0.08 rad/s on the 23-D
+    push-recovery actions)."""
     r = _tensor(ratio, "ratio")
-    if (r <= 0).any():
-        raise ValueError("ratio must be positive (a ratio of probability densities); build it with likelihood_ratio")
+    if (r < 0).any():
+        raise ValueError("ratio must be >= 0 (a ratio of probability densities); build it with likelihood_ratio")
     return r
 
 
