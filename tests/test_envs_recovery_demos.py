@@ -113,7 +113,7 @@ def test_cloning_fits_the_demonstrations_and_rejects_bad_input(tmp_path):
 
 def test_a_feedback_policy_is_recorded_in_the_same_protocol_as_the_control(tmp_path, monkeypatch):
     from adherent_lite.envs import PostureReturnPolicy
-    from adherent_lite.envs.recovery_search import policy_recovery
+    from adherent_lite.envs.push_protocol import policy_recovery
 
     short = dict(push_time=0.12, check_time=0.6)
     calm = policy_recovery(PostureReturnPolicy(10.0), 60.0, 0.0, **short)

@@ -8,8 +8,9 @@ import pytest
 from adherent_lite.envs import Push
 from adherent_lite.envs.config import AGENT_DT, MAX_JOINT_VELOCITY
 from adherent_lite.envs.evaluation import protocol_env
+from adherent_lite.envs.push_protocol import replay_recovery
 from adherent_lite.envs.recovery_search import (CEMSettings, cem_search, knot_actions, receding_horizon_recovery,
-                                                replay_recovery, score_future, search_recovery)
+                                                score_future, search_recovery)
 
 TINY = CEMSettings(population=3, elites=1, iterations=2, horizon=0.2, knot_steps=2)
 
@@ -37,7 +38,7 @@ def test_settings_are_validated():
 
 
 def test_liftoffs_count_each_foot_leaving_the_ground():
-    from adherent_lite.envs.recovery_search import RecoverySearchResult
+    from adherent_lite.envs.push_protocol import RecoverySearchResult
 
     feet = np.array([[1, 1], [0, 1], [0, 1], [1, 1], [1, 0], [0, 0], [1, 1]], bool)
     none = np.zeros((0, 23))

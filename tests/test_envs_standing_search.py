@@ -6,7 +6,8 @@ import pytest
 from adherent_lite.envs import evaluate_standing
 from adherent_lite.envs.evaluation import trial_seeds
 from adherent_lite.envs.policies import PostureReturnPolicy
-from adherent_lite.envs.recovery_search import PRE_PUSH_GAIN, CEMSettings
+from adherent_lite.envs.push_protocol import PRE_PUSH_GAIN
+from adherent_lite.envs.recovery_search import CEMSettings
 from adherent_lite.envs import standing_search as ss
 
 TINY = CEMSettings(population=3, elites=1, iterations=1, horizon=0.16, knot_steps=2)

@@ -20,7 +20,8 @@ pinocchio are imported only when an environment is built)::
 * :mod:`adherent_lite.envs.plots` — learning curves, reward components, success maps (Figs. 4.2-4.6).
 * :mod:`adherent_lite.envs.capture` — LIP capturability of the measured pushes (ours).
 * :mod:`adherent_lite.envs.recovery_search` — searching the simulator itself for a recovering motion
-  (cross-entropy planning, open loop or receding horizon; ours), and
+  (cross-entropy planning, open loop or receding horizon; ours), on the planar-push protocol of
+  :mod:`adherent_lite.envs.push_protocol` (which also replays what it found), and
   :mod:`adherent_lite.envs.recovery_grid` — the same over the planar-push grid, resumable, and
   :mod:`adherent_lite.envs.recovery_demos` — its recoveries as demonstrations for behaviour cloning and
   DAgger (ours), and

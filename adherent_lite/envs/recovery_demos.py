@@ -36,8 +36,8 @@ from adherent_lite.envs.observation import N_CONTROLLED
 from adherent_lite.envs.policies import (PostureReturnPolicy, load_pretrained_push_policy, load_push_policy,
                                          save_push_policy)
 from adherent_lite.envs.recovery_grid import PROTOCOL, default_settings
-from adherent_lite.envs.recovery_search import (CEMSettings, policy_recovery, receding_horizon_recovery,
-                                                replay_recovery)
+from adherent_lite.envs.push_protocol import policy_recovery, replay_recovery
+from adherent_lite.envs.recovery_search import CEMSettings, receding_horizon_recovery
 from adherent_lite.envs.warm_start import clone_into_actor, collect_teacher_states
 
 DEMO_SEED = 10_000
@@ -89,7 +89,7 @@ def _record(job: dict) -> tuple[int, bytes]:
 
 
 def record_policy_demos(policy, out_dir, magnitude: float, directions: int = 12, seed: int = 200) -> RecoveryDemos:
-    """The same files for a feedback ``policy`` (:func:`~adherent_lite.envs.recovery_search.policy_recovery`).
+    """The same files for a feedback ``policy`` (:func:`~adherent_lite.envs.push_protocol.policy_recovery`).
 
     One trial per direction of a ``magnitude`` N planar push, with the first initial state of the
     planar-push protocol of ``seed``: the control for :func:`replay_sensitivity`.
@@ -185,7 +185,7 @@ def replay_sensitivity(out_dir, action_noise: float, noise_steps: int | None = N
 
     Each stood trial (the first ``trials`` of them) is replayed ``noise_seeds`` times from its own
     push and initial state with N(0, ``action_noise``) rad/s on its first ``noise_steps`` executed
-    actions (:func:`~adherent_lite.envs.recovery_search.replay_recovery`). Returns ``(stood, replays)``.
+    actions (:func:`~adherent_lite.envs.push_protocol.replay_recovery`). Returns ``(stood, replays)``.
     The search did not ask for robustness, so this measures how exactly a student must imitate it.
     """
     files = [f for f in sorted(Path(out_dir).glob("demo_*.npz")) if _stood(f)]

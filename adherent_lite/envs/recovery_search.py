@@ -19,7 +19,9 @@ environment's own simulator as a perfect model (:meth:`PushRecoveryEnv.save_stat
 
 Both run the §4.3.3 planar-push protocol (exact postural unless ``joint_noise_deg``, friction
 ``friction``, success = no link but the feet on the ground ``check_time - push_time`` s after the
-push); until the push a posture-return controller (:data:`PRE_PUSH_GAIN`) holds the robot. They are slow (each candidate is a simulated future) and meant as measurements, not policies.
+push); until the push a posture-return controller holds the robot (:mod:`adherent_lite.envs.push_protocol`,
+which also replays what they found). They are slow (each candidate is a simulated future) and meant
+as measurements, not policies.
 
 >>> r = search_recovery(60.0, 0.0, settings=CEMSettings(population=2, elites=1, iterations=1, horizon=0.2),
 ...                     push_time=0.1, check_time=0.6, tail=0.2)
@@ -35,15 +37,10 @@ import numpy as np
 
 from adherent_lite.checks import as_count, as_positive, as_real, as_rng
 from adherent_lite.envs.config import AGENT_DT, MAX_JOINT_VELOCITY
-from adherent_lite.envs.evaluation import as_policy, protocol_env
+from adherent_lite.envs.evaluation import as_policy
 from adherent_lite.envs.observation import N_CONTROLLED
 from adherent_lite.envs.policies import PostureReturnPolicy
-from adherent_lite.envs.pushes import Push
-
-
-PRE_PUSH_GAIN = 10.0
-"""Gain (1/s) of the posture-return controller that holds the robot until the push (zero action falls
-from some of the protocol's 2 deg initial states before 3 s; this one stood 12 of 12)."""
+from adherent_lite.envs.push_protocol import PRE_PUSH_GAIN, ProtocolTrace, RecoverySearchResult, onset_env, run_out
 
 
 @dataclass(frozen=True)
@@ -105,14 +102,6 @@ def knot_actions(knots: np.ndarray, steps: int, knot_steps: int) -> np.ndarray:
     w = (u - k)[:, None]
     upper = knots[np.minimum(k + 1, knots.shape[0] - 1)]
     return np.clip((1 - w) * knots[k] + w * upper, -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY)
-
-
-def check_actions(actions) -> np.ndarray:
-    """``actions`` as a float array of reference velocities, shape (steps, 23), all finite (a copy)."""
-    actions = np.array(actions, float)
-    if actions.ndim != 2 or actions.shape[1] != N_CONTROLLED or not np.all(np.isfinite(actions)):
-        raise ValueError(f"actions must be a finite array of shape (steps, {N_CONTROLLED}); got {actions.shape}")
-    return actions
 
 
 def score_future(env, actions: np.ndarray, until_steps: int, hold=None, obs=None,
@@ -228,124 +217,6 @@ def replanned_segments(env, settings: CEMSettings, until_steps: int, rng: np.ran
     return segments()
 
 
-@dataclass
-class RecoverySearchResult:
-    """A searched recovery from one planar push, replayed in the protocol."""
-
-    magnitude: float
-    angle: float
-    success: bool  # the replayed actions stood until check_time
-    fall_time: float | None
-    actions: np.ndarray  # (steps, 23) reference velocities from the push onset
-    rollouts: int
-    searches: list  # the CEMResult of each plan
-    feet: np.ndarray  # (agent steps from the onset, 2) bool: left, right foot touching the ground
-    base_positions: np.ndarray  # (agent steps from the onset, 3) world position of root_link
-    observations: np.ndarray  # (agent steps from the onset + 1, 62): [k] is what the agent saw before step k
-    planned: np.ndarray  # like ``actions``: the searched plan's action at each step (differs where an executor acted)
-
-    @property
-    def liftoffs(self) -> int:
-        """How many times a foot left the ground after the push (a step or a hop)."""
-        up = ~self.feet
-        return int(np.sum(up[1:] & ~up[:-1])) + int(np.sum(up[0]))
-
-
-class _Trace:
-    """The observations, feet contacts and base position after every executed agent step."""
-
-    def __init__(self, obs):
-        self.feet, self.base, self.obs = [], [], [np.asarray(obs, float)]
-
-    def step(self, env, action):
-        out = env.step(action)
-        m = env.measurements
-        self.obs.append(np.asarray(out[0], float))
-        self.feet.append((m.contact_left, m.contact_right))
-        self.base.append(env.sim.base_pose()[:3, 3])
-        return out
-
-    def arrays(self):
-        return np.array(self.feet, bool).reshape(-1, 2), np.array(self.base, float).reshape(-1, 3), np.array(self.obs)
-
-
-def _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed):
-    magnitude = as_positive(magnitude, "magnitude", allow_zero=True)
-    angle = as_real(angle, "angle")
-    push_time = as_positive(push_time, "push_time", allow_zero=True)
-    check_time = as_positive(check_time, "check_time")
-    if check_time <= push_time:
-        raise ValueError(f"need push_time < check_time; got {push_time}, {check_time}")
-    env = protocol_env(friction, joint_noise_deg, check_time, None)
-    push = Push(push_time, as_positive(duration, "duration"), (magnitude * np.cos(angle), magnitude * np.sin(angle), 0.0),
-                "root_link")
-    obs, _ = env.reset(seed=seed, options={"pushes": [push] if magnitude > 0 else []})
-    hold = PostureReturnPolicy(PRE_PUSH_GAIN)
-    for _ in range(int(round(push_time / AGENT_DT))):
-        obs, _, terminated, _, info = env.step(hold.predict(obs))
-        if terminated:
-            env.close()
-            raise RuntimeError(f"the robot fell at {info['time']:.2f} s before the push (initial state of seed {seed})")
-    return env, magnitude, angle, obs
-
-
-def _replay(env, actions: np.ndarray, trace: _Trace) -> tuple[bool, float | None]:
-    zero = np.zeros(N_CONTROLLED)
-    k = 0
-    while True:
-        _, _, terminated, truncated, info = trace.step(env, actions[k] if k < len(actions) else zero)
-        k += 1
-        if terminated:
-            return False, info["time"]
-        if truncated:
-            return True, None
-
-
-def replay_recovery(magnitude: float, angle: float, actions: np.ndarray, action_noise: float = 0.0,
-                    noise_steps: int | None = None, noise_seed: int = 0, friction: float = 1.0,
-                    joint_noise_deg: float = 0.0, push_time: float = 3.0, check_time: float = 7.0,
-                    duration: float = 0.2, seed: int = 0) -> tuple[bool, float | None]:
-    """Replay searched ``actions`` (steps, 23) open loop from the push onset of the same protocol and seed.
-
-    ``action_noise`` (rad/s): std of Gaussian noise on the first ``noise_steps`` actions (default all),
-    drawn from ``noise_seed``; after the actions the references are held. Returns ``(stood, fall_time)``:
-    how sensitive a found recovery is to an imitation error.
-    """
-    actions = check_actions(actions)
-    noise = as_positive(action_noise, "action_noise", allow_zero=True)
-    n = len(actions) if noise_steps is None else as_count(noise_steps, "noise_steps", minimum=0)
-    noisy = actions[:n] + noise * as_rng(noise_seed).standard_normal(actions[:n].shape)
-    actions[:n] = np.clip(noisy, -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY)
-    env, *_, obs = _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed)
-    try:
-        return _replay(env, actions, _Trace(obs))
-    finally:
-        env.close()
-
-
-def policy_recovery(policy, magnitude: float, angle: float, friction: float = 1.0, joint_noise_deg: float = 0.0,
-                    push_time: float = 3.0, check_time: float = 7.0, duration: float = 0.2,
-                    seed: int = 0) -> RecoverySearchResult:
-    """A feedback ``policy`` (``predict(obs) -> action``) in the same push protocol as the searches, for comparison.
-
-    The hold controller acts until the push, then ``policy`` until ``check_time``; nothing is searched.
-    """
-    act = as_policy(policy)
-    env, magnitude, angle, obs = _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed)
-    trace, executed = _Trace(obs), []
-    try:
-        while True:
-            executed.append(np.clip(np.asarray(act(trace.obs[-1]), float), -MAX_JOINT_VELOCITY, MAX_JOINT_VELOCITY))
-            _, _, terminated, truncated, info = trace.step(env, executed[-1])
-            if terminated or truncated:
-                break
-    finally:
-        env.close()
-    actions = np.array(executed)
-    return RecoverySearchResult(magnitude, angle, not terminated, info["time"] if terminated else None, actions, 0, [],
-                                *trace.arrays(), actions)
-
-
 def search_recovery(magnitude: float, angle: float, settings: CEMSettings = CEMSettings(), tail: float = 1.0,
                     friction: float = 1.0, joint_noise_deg: float = 0.0, push_time: float = 3.0,
                     check_time: float = 7.0, duration: float = 0.2, seed: int = 0) -> RecoverySearchResult:
@@ -355,13 +226,13 @@ def search_recovery(magnitude: float, angle: float, settings: CEMSettings = CEMS
     """
     tail = as_positive(tail, "tail", allow_zero=True)
     rng = as_rng(seed)
-    env, magnitude, angle, obs = _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed)
+    env, magnitude, angle, obs = onset_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed)
     try:
         until = settings.horizon_steps + int(round(tail / AGENT_DT))
         res = cem_search(env, settings, until, rng)
         actions = knot_actions(res.knots, settings.horizon_steps, settings.knot_steps)
-        trace = _Trace(obs)
-        success, fall_time = _replay(env, actions, trace)
+        trace = ProtocolTrace(obs)
+        success, fall_time = run_out(env, actions, trace)
     finally:
         env.close()
     return RecoverySearchResult(magnitude, angle, success, fall_time, actions, res.rollouts, [res], *trace.arrays(), actions)
@@ -398,9 +269,9 @@ def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSetti
     reaction_steps = as_count(reaction_steps, "reaction_steps", minimum=0)
     noise = as_positive(action_noise, "action_noise", allow_zero=True)
     noise_rng = np.random.default_rng(rng.integers(2**63)) if noise else None
-    env, magnitude, angle, obs = _push_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed)
+    env, magnitude, angle, obs = onset_env(magnitude, angle, friction, joint_noise_deg, push_time, check_time, duration, seed)
     until = settings.horizon_steps + int(round(tail / AGENT_DT))
-    executed, planned, searches, trace = [], [], [], _Trace(obs)
+    executed, planned, searches, trace = [], [], [], ProtocolTrace(obs)
     outcome = None  # (success, fall_time) once the episode has ended
     hold = PostureReturnPolicy(PRE_PUSH_GAIN)
 
@@ -426,7 +297,7 @@ def receding_horizon_recovery(magnitude: float, angle: float, settings: CEMSetti
                 outcome = execute(a, p)
                 if outcome is not None:
                     break
-        success, fall_time = outcome or _replay(env, np.zeros((0, N_CONTROLLED)), trace)
+        success, fall_time = outcome or run_out(env, np.zeros((0, N_CONTROLLED)), trace)
     finally:
         env.close()
     return RecoverySearchResult(magnitude, angle, success, fall_time, np.array(executed),

@@ -45,7 +45,8 @@ from adherent_lite.envs.config import AGENT_DT, MAX_JOINT_VELOCITY
 from adherent_lite.envs.observation import N_CONTROLLED
 from adherent_lite.envs.evaluation import StandingResult, as_policy, progress_bar, standing_env, trial_seeds
 from adherent_lite.envs.policies import PostureReturnPolicy
-from adherent_lite.envs.recovery_search import PRE_PUSH_GAIN, CEMSettings, check_actions, replanned_segments
+from adherent_lite.envs.push_protocol import PRE_PUSH_GAIN, check_actions
+from adherent_lite.envs.recovery_search import CEMSettings, replanned_segments
 
 STANDING_SETTINGS = CEMSettings(population=24, iterations=2, horizon=1.2, posture_scale=1.0)
 """The search of the planar-push grids (24 candidates x 2 iterations of 1.2 s plans per replan), with
