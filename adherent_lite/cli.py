@@ -62,9 +62,9 @@ def _train_push(args) -> int:
     env_kwargs = {name: float(value) for name, value in (("episode_length", args.episode_length),
                                                           ("push_magnitude", args.push_magnitude)) if value is not None}
     if args.exploration_std is not None:
-        if not args.exploration_std > 0:
-            print(f"adherent-lite train-push: error: --exploration-std must be > 0; got {args.exploration_std}",
-                  file=sys.stderr)
+        if not 0 < args.exploration_std < float("inf"):
+            print("adherent-lite train-push: error: --exploration-std must be a finite number > 0; "
+                  f"got {args.exploration_std}", file=sys.stderr)
             return 2
         overrides["exploration_std"] = args.exploration_std
     if env_kwargs:

@@ -164,7 +164,8 @@ def test_cli_train_push_passes_the_recipe(monkeypatch, tmp_path, capsys):
     assert cli.main(["train-push", "--out", out, "--episode-length", "0"]) == 2
     assert cli.main(["train-push", "--out", out, "--push-magnitude", "-5"]) == 2
     assert cli.main(["train-push", "--out", out, "--exploration-std", "0"]) == 2
+    assert cli.main(["train-push", "--out", out, "--exploration-std", "inf"]) == 2
     err = capsys.readouterr().err
     assert "episode_length must be a finite number > 0" in err and "push_magnitude must be" in err
-    assert "--exploration-std must be > 0" in err
+    assert "--exploration-std must be a finite number > 0" in err
     assert len(calls) == n
