@@ -83,7 +83,7 @@ def success_by_excursion(excursion, stood, edges) -> tuple[np.ndarray, np.ndarra
 
     >>> rates, counts = success_by_excursion([-0.05, -0.01, 0.02], [True, False, False], [-np.inf, 0.0, np.inf])
     >>> rates.tolist(), counts.tolist()
-    [[0.5, 0.0], [2, 1]]
+    ([0.5, 0.0], [2, 1])
     """
     x = as_array(excursion, ("n",), "excursion")
     ok = np.asarray(stood)
