@@ -58,6 +58,12 @@ def _train_push(args) -> int:
         overrides = {}
     if args.objective is not None:
         overrides["objective"] = args.objective
+    if args.gae_lambda is not None:
+        if not 0 <= args.gae_lambda <= 1:
+            print(f"adherent-lite train-push: error: --gae-lambda must be in [0, 1]; got {args.gae_lambda}",
+                  file=sys.stderr)
+            return 2
+        overrides["lam"] = args.gae_lambda
     warm_start = None if args.warm_start is None or args.resume else {"gain": args.warm_start}
     env_kwargs = {name: float(value) for name, value in (("episode_length", args.episode_length),
                                                           ("push_magnitude", args.push_magnitude)) if value is not None}
@@ -151,6 +157,8 @@ def main(argv=None) -> int:
                        help="adaptive curriculum on initial-state noise and push magnitude (ours, not the thesis')")
     train.add_argument("--objective", choices=("clip_kl", "clip"), default=None,
                        help="PPO objective (preset: clip_kl, the thesis' clip + adaptive KL); also on --resume")
+    train.add_argument("--gae-lambda", type=float, default=None, metavar="LAMBDA",
+                       help="GAE lambda (preset: 1, Table 4.3); also on --resume, where it stays in the checkpoint")
     train.add_argument("--normalize-obs", action="store_true", help="running mean/std observation normalization")
     train.add_argument("--log-std-init", type=float, default=None,
                        help="initial log std of the Gaussian policy (preset: 0, i.e. 1 rad/s)")

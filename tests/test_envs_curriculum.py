@@ -152,6 +152,8 @@ def test_cli_train_push_passes_the_recipe(monkeypatch, tmp_path, capsys):
     assert cli.main(["train-push", "--out", out, "--resume", "--normalize-obs", "--objective", "clip"]) == 0
     assert calls[-1][1] == dict(total_timesteps=20_000_000, n_envs=None, seed=0, resume=True, curriculum=None,
                                 objective="clip", **no_extras)
+    assert cli.main(["train-push", "--out", out, "--resume", "--gae-lambda", "0.95"]) == 0
+    assert calls[-1][1]["lam"] == 0.95
     assert cli.main(["train-push", "--out", out, "--ray", "local", "--workers", "3", "--steps", "10"]) == 0
     assert calls[-1][1]["ray_address"] == "local" and calls[-1][1]["n_workers"] == 3
     assert "ignored" in capsys.readouterr().err
@@ -165,7 +167,10 @@ def test_cli_train_push_passes_the_recipe(monkeypatch, tmp_path, capsys):
     assert cli.main(["train-push", "--out", out, "--push-magnitude", "-5"]) == 2
     assert cli.main(["train-push", "--out", out, "--exploration-std", "0"]) == 2
     assert cli.main(["train-push", "--out", out, "--exploration-std", "inf"]) == 2
+    assert cli.main(["train-push", "--out", out, "--gae-lambda", "1.5"]) == 2
+    assert cli.main(["train-push", "--out", out, "--gae-lambda", "nan"]) == 2
     err = capsys.readouterr().err
     assert "episode_length must be a finite number > 0" in err and "push_magnitude must be" in err
     assert "--exploration-std must be a finite number > 0" in err
+    assert "--gae-lambda must be in [0, 1]" in err
     assert len(calls) == n

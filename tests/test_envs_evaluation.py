@@ -174,6 +174,14 @@ def test_train_push_recovery_writes_logs_policy_and_resumes(tmp_path):
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(ValueError, match="exploration_std"):
             train_push_recovery(tmp_path, total_timesteps=40, resume=True, exploration_std=bad, **kw)
+    # A GAE lambda given on --resume replaces the preset's 1 and stays in the checkpoint.
+    train_push_recovery(tmp_path, total_timesteps=60, resume=True, lam=0.9, **kw).close()
+    assert json.loads((tmp_path / "train_info.json").read_text())["ppo_config"]["lam"] == 0.9
+    ppo = train_push_recovery(tmp_path, total_timesteps=60, resume=True, **kw)
+    assert ppo.config["lam"] == 0.9 and ppo.num_timesteps == 60
+    ppo.close()
+    with pytest.raises(ValueError, match="lam"):
+        train_push_recovery(tmp_path, total_timesteps=80, resume=True, lam=1.5, **kw)
 
 
 def test_evaluate_standing_on_the_training_distribution():
