@@ -66,7 +66,9 @@ def _train_push(args) -> int:
         overrides["lam"] = args.gae_lambda
     warm_start = None if args.warm_start is None or args.resume else {"gain": args.warm_start}
     env_kwargs = {name: float(value) for name, value in (("episode_length", args.episode_length),
-                                                          ("push_magnitude", args.push_magnitude)) if value is not None}
+                                                          ("push_magnitude", args.push_magnitude),
+                                                          ("reference_window", args.reference_window))
+                  if value is not None}
     if args.exploration_std is not None:
         if not 0 < args.exploration_std < float("inf"):
             print("adherent-lite train-push: error: --exploration-std must be a finite number > 0; "
@@ -174,6 +176,10 @@ def main(argv=None) -> int:
     train.add_argument("--push-magnitude", type=float, default=None, metavar="NEWTONS",
                        help="force of the random pushes (default 200 N, the thesis'; 0: no pushes). Not stored in "
                             "checkpoints: repeat it on --resume")
+    train.add_argument("--reference-window", type=float, default=None, metavar="RAD",
+                       help="keep the integrated joint references within RAD of the measured joints (ours, an "
+                            "anti-windup; default: the thesis' pure integration). Not stored in checkpoints: repeat "
+                            "it on --resume")
     train.set_defaults(func=_train_push)
     for name, (_, _, help_text) in DELEGATED.items():
         sub.add_parser(name, help=f"{help_text} (see adherent-lite {name} --help)", add_help=False)

@@ -162,15 +162,19 @@ def test_cli_train_push_passes_the_recipe(monkeypatch, tmp_path, capsys):
                      "--exploration-std", "0.08"]) == 0
     assert calls[-1][1]["env_kwargs"] == dict(episode_length=6.0, push_magnitude=0.0)
     assert calls[-1][1]["exploration_std"] == 0.08
+    assert cli.main(["train-push", "--out", out, "--resume", "--reference-window", "0.35"]) == 0
+    assert calls[-1][1]["env_kwargs"] == dict(reference_window=0.35)
     n = len(calls)
     assert cli.main(["train-push", "--out", out, "--episode-length", "0"]) == 2
     assert cli.main(["train-push", "--out", out, "--push-magnitude", "-5"]) == 2
     assert cli.main(["train-push", "--out", out, "--exploration-std", "0"]) == 2
     assert cli.main(["train-push", "--out", out, "--exploration-std", "inf"]) == 2
     assert cli.main(["train-push", "--out", out, "--gae-lambda", "1.5"]) == 2
+    assert cli.main(["train-push", "--out", out, "--reference-window", "0"]) == 2
     assert cli.main(["train-push", "--out", out, "--gae-lambda", "nan"]) == 2
     err = capsys.readouterr().err
     assert "episode_length must be a finite number > 0" in err and "push_magnitude must be" in err
     assert "--exploration-std must be a finite number > 0" in err
     assert "--gae-lambda must be in [0, 1]" in err
+    assert "reference_window must be None or a finite number > 0" in err
     assert len(calls) == n

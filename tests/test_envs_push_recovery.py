@@ -331,6 +331,31 @@ def test_actuation_delay_holds_back_the_references():
     assert moved[0.0] > 0.03 and abs(moved[0.04]) < 0.005
 
 
+def test_reference_window_stops_the_unseen_windup():
+    """Both feet down, a steady 0.1 rad/s on one hip roll winds its reference up, unseen, by 20 deg in 4 s
+    (the joint cannot follow); ``reference_window`` bounds that gap, and a window that never binds
+    changes nothing."""
+    gaps, traces = {}, {}
+    for w in (None, 0.1, 10.0):
+        env = PushRecoveryEnv(randomize=False, pushes=False, joint_position_std=0.0, joint_velocity_std=0.0,
+                              reference_window=w)
+        env.reset(seed=0)
+        j, k = env.robot.joint_index("l_hip_roll"), list(env.robot.groups["controlled"]).index("l_hip_roll")
+        a = ZERO.copy()
+        a[k] = -0.1
+        obs = [env.step(ZERO if i < 10 else a)[0] for i in range(110)]
+        _, s, _, s_ref = env.state()
+        gaps[w], traces[w] = s_ref[j] - s[j], np.array(obs)
+        assert not env.state()[0][2, 3] < 0.4   # still standing
+        env.close()
+    assert gaps[None] < np.deg2rad(-15.0)
+    assert -0.1 - 0.1 * ACTION_REPEAT * 1e-3 - 1e-9 <= gaps[0.1] < -0.09
+    np.testing.assert_array_equal(traces[10.0], traces[None])
+    for bad in (0.0, -0.1, float("nan"), float("inf"), "wide"):
+        with pytest.raises(ValueError, match="reference_window must be None or a finite number > 0"):
+            PushRecoveryEnv(reference_window=bad)
+
+
 def test_bad_actions_and_options():
     env = PushRecoveryEnv(randomize=False, pushes=False)
     env.reset(seed=0)

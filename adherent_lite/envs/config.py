@@ -34,7 +34,16 @@ JOINT_CONTROLS = ("damped", "explicit_pd")
 
 @dataclass
 class PushRecoveryConfig:
-    """All knobs of :class:`PushRecoveryEnv` (defaults: thesis §4.1.3). Times in s, angles in rad."""
+    """All knobs of :class:`PushRecoveryEnv` (defaults: thesis §4.1.3). Times in s, angles in rad.
+
+    ``reference_window`` (ours; None: the thesis' pure integration of the actions, Fig. 4.1): at every
+    agent step, clamp the integrated joint position references of the controlled joints to the
+    measured positions ± this many rad before adding the new action (an anti-windup). The policy does
+    not observe its references; where a joint cannot follow them (both feet on the ground close a
+    kinematic loop, and the motors' torques saturate) a small steady action winds them up by tens of
+    degrees, unseen, until the stance gives way. The thesis' stiff 1 kHz PIDs keep the references on
+    the joints, so there a window of 0.35 rad (20 deg) would never act.
+    """
 
     episode_length: float = 150.0
     pushes: bool = True
@@ -56,6 +65,7 @@ class PushRecoveryConfig:
     solver_iterations: int = 10
     reward_epsilon: float = rw.DEFAULT_EPSILON
     torque_reading: str = "rms"
+    reference_window: float | None = None
     render_width: int = 320
     render_height: int = 240
 
@@ -89,6 +99,9 @@ class PushRecoveryConfig:
         self.push_link = PUSH_LINKS.get(self.push_link, self.push_link)
         if self.torque_reading not in rw.TORQUE_READINGS:
             raise ValueError(f"torque_reading must be one of {list(rw.TORQUE_READINGS)}; got {self.torque_reading!r}")
+        w = self.reference_window
+        if w is not None and not (isinstance(w, (int, float, np.integer, np.floating)) and np.isfinite(w) and w > 0):
+            raise ValueError(f"reference_window must be None or a finite number > 0 (rad); got {w!r}")
         if self.joint_control not in JOINT_CONTROLS:
             raise ValueError(f"joint_control must be one of {list(JOINT_CONTROLS)}; got {self.joint_control!r}")
 

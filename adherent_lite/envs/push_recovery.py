@@ -21,7 +21,8 @@ Implementation choices (the thesis used Gazebo/DART; no code of the original env
   was almost undamped: damping ratio ~0.03).
 * **Actions.** ``a`` in rad/s, bounded by ±pi (±180 deg/s). Out-of-range values are **clipped**
   (Gaussian policies sample outside any box); NaN/inf or a wrong shape raise ValueError. The
-  integrated references are kept inside the joint limits (their velocity is then 0).
+  integrated references are kept inside the joint limits (their velocity is then 0) and, with
+  ``reference_window`` (ours, off by default), within that many rad of the measured joints.
 * **Delay.** The references reach the PD after ``d`` ms, ``d ~ U(0, 20)`` rounded to the 1 ms step.
 * **Episode (§4.1.3).** Controlled joints start at N(s_bar_0, 10 deg) (clipped to the limits) with
   velocities N(0, 90 deg/s); the locked joints at 0. The base starts upright, facing +x, with its
@@ -230,6 +231,10 @@ class PushRecoveryEnv(gym.Env):
             raise RuntimeError("call reset() before step() (and after an episode terminates or is truncated)")
         a = self.check_action(action)
         ctrl = self._ctrl
+        w = self.config.reference_window
+        if w is not None:  # anti-windup (ours, see PushRecoveryConfig)
+            s = self.sim.joint_state()[0][ctrl]
+            self._s_ref[ctrl] = np.clip(self._s_ref[ctrl], s - w, s + w)
         # 1 kHz integration of the velocity references, kept inside the joint limits.
         ramp = np.arange(1, ACTION_REPEAT + 1)[:, None] * PHYSICS_DT
         refs = np.repeat(self._s_ref[None], ACTION_REPEAT, axis=0)
