@@ -28,6 +28,8 @@ pinocchio are imported only when an environment is built)::
   :mod:`adherent_lite.envs.standing_search` — the same search from the start of pushless training
   episodes: can their initial state be survived at all (ours), and
   :mod:`adherent_lite.envs.landing` — where their DCM starts against the feet (ours).
+* :mod:`adherent_lite.envs.windup` — the integrated joint references the policy cannot see, and how
+  they wind up while the robot stands (ours).
 """
 
 from __future__ import annotations
@@ -68,6 +70,7 @@ _EXPORTS = {
     "load_searched_standing": "standing_search",
     "initial_excursions": "landing", "landing_table": "landing", "LandingTable": "landing",
     "success_by_excursion": "landing", "load_landing_table": "landing", "save_landing_table": "landing",
+    "ReferenceGaps": "windup", "reference_gaps": "windup", "steady_command_gaps": "windup",
 }
 
 __all__ = ["ENV_ID", *_EXPORTS]
