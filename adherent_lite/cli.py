@@ -47,6 +47,7 @@ def _scene(args) -> int:
 
 def _train_push(args) -> int:
     from adherent_lite.envs.training import train_push_recovery
+    from adherent_lite.rl.exploration import MAX_BETA
 
     overrides = {}
     if args.normalize_obs:
@@ -64,6 +65,12 @@ def _train_push(args) -> int:
                   file=sys.stderr)
             return 2
         overrides["lam"] = args.gae_lambda
+    if args.noise_beta is not None:
+        if not 0 <= args.noise_beta <= MAX_BETA:
+            print(f"adherent-lite train-push: error: --noise-beta must be in [0, {MAX_BETA:g}]; got {args.noise_beta}",
+                  file=sys.stderr)
+            return 2
+        overrides["noise_beta"] = args.noise_beta
     warm_start = None if args.warm_start is None or args.resume else {"gain": args.warm_start}
     env_kwargs = {name: float(value) for name, value in (("episode_length", args.episode_length),
                                                           ("push_magnitude", args.push_magnitude),
@@ -161,6 +168,9 @@ def main(argv=None) -> int:
                        help="PPO objective (preset: clip_kl, the thesis' clip + adaptive KL); also on --resume")
     train.add_argument("--gae-lambda", type=float, default=None, metavar="LAMBDA",
                        help="GAE lambda (preset: 1, Table 4.3); also on --resume, where it stays in the checkpoint")
+    train.add_argument("--noise-beta", type=float, default=None, metavar="BETA",
+                       help="colored exploration noise, spectrum ~ f^-BETA (ours; default 0, the thesis' white "
+                            "noise; 1 = pink); also on --resume, where it stays in the checkpoint")
     train.add_argument("--normalize-obs", action="store_true", help="running mean/std observation normalization")
     train.add_argument("--log-std-init", type=float, default=None,
                        help="initial log std of the Gaussian policy (preset: 0, i.e. 1 rad/s)")

@@ -154,6 +154,8 @@ def test_cli_train_push_passes_the_recipe(monkeypatch, tmp_path, capsys):
                                 objective="clip", **no_extras)
     assert cli.main(["train-push", "--out", out, "--resume", "--gae-lambda", "0.95"]) == 0
     assert calls[-1][1]["lam"] == 0.95
+    assert cli.main(["train-push", "--out", out, "--resume", "--noise-beta", "1"]) == 0
+    assert calls[-1][1]["noise_beta"] == 1.0
     assert cli.main(["train-push", "--out", out, "--ray", "local", "--workers", "3", "--steps", "10"]) == 0
     assert calls[-1][1]["ray_address"] == "local" and calls[-1][1]["n_workers"] == 3
     assert "ignored" in capsys.readouterr().err
@@ -172,9 +174,12 @@ def test_cli_train_push_passes_the_recipe(monkeypatch, tmp_path, capsys):
     assert cli.main(["train-push", "--out", out, "--gae-lambda", "1.5"]) == 2
     assert cli.main(["train-push", "--out", out, "--reference-window", "0"]) == 2
     assert cli.main(["train-push", "--out", out, "--gae-lambda", "nan"]) == 2
+    assert cli.main(["train-push", "--out", out, "--noise-beta", "-1"]) == 2
+    assert cli.main(["train-push", "--out", out, "--noise-beta", "nan"]) == 2
     err = capsys.readouterr().err
     assert "episode_length must be a finite number > 0" in err and "push_magnitude must be" in err
     assert "--exploration-std must be a finite number > 0" in err
     assert "--gae-lambda must be in [0, 1]" in err
+    assert "--noise-beta must be in [0, 3]" in err
     assert "reference_window must be None or a finite number > 0" in err
     assert len(calls) == n

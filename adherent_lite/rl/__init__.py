@@ -7,7 +7,7 @@ Taught in ``book/05_policy_gradients_ppo.ipynb``; the push-recovery training of
 (Gaussian policy, value network), :mod:`~adherent_lite.rl.losses` (REINFORCE to PPO objectives,
 adaptive KL), :mod:`~adherent_lite.rl.ppo` (the PPO update and training loop), with beside it
 :mod:`~adherent_lite.rl.config` (hyperparameters, presets), :mod:`~adherent_lite.rl.rollout` (vector
-environments, batches, episode statistics), :mod:`~adherent_lite.rl.ray_rollout` (the same on Ray
+environments, batches, episode statistics), :mod:`~adherent_lite.rl.exploration` (colored exploration noise), :mod:`~adherent_lite.rl.ray_rollout` (the same on Ray
 actors of a cluster; connecting in :mod:`~adherent_lite.rl.cluster`, optional extra ``[cluster]``) and
 :mod:`~adherent_lite.rl.checkpoint` (CSV logs, checkpoints); :mod:`~adherent_lite.rl.experiments` runs
 the chapter's Pendulum curves.

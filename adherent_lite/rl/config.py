@@ -13,6 +13,7 @@ from types import MappingProxyType
 import torch
 
 from adherent_lite.checks import as_choice, as_count, as_real
+from adherent_lite.rl.exploration import MAX_BETA
 from adherent_lite.rl.policies import ACTION_MODES, ACTIVATIONS, check_sizes
 
 OBJECTIVES = ("pg", "is", "clip", "kl", "clip_kl")
@@ -27,7 +28,7 @@ DEFAULTS = MappingProxyType(dict(
     vf_coef=0.5, ent_coef=0.0, max_grad_norm=0.5, normalize_advantage=True,
     normalize_obs=False, obs_clip=10.0,
     hidden=(64, 64), value_hidden=None, activation="tanh", log_std_init=0.0, learn_std=True,
-    action_mode="clip", stats_window=100, torch_threads=1,
+    action_mode="clip", noise_beta=0.0, stats_window=100, torch_threads=1,
 ))
 """Default hyperparameters of :class:`~adherent_lite.rl.ppo.PPO` (SB3-like; ``value_hidden=None`` means ``hidden``)."""
 
@@ -74,6 +75,7 @@ def check_config(cfg: dict) -> dict:
     if c["max_grad_norm"] is not None:
         c["max_grad_norm"] = as_real(c["max_grad_norm"], "max_grad_norm", 0.0, low_open=True)
     c["obs_clip"] = as_real(c["obs_clip"], "obs_clip", 0.0, low_open=True)
+    c["noise_beta"] = as_real(c["noise_beta"], "noise_beta", 0.0, MAX_BETA)
     c["log_std_init"] = as_real(c["log_std_init"], "log_std_init", -20.0, 5.0)
     c["hidden"] = check_sizes(c["hidden"], "hidden")
     c["value_hidden"] = c["hidden"] if c["value_hidden"] is None else check_sizes(c["value_hidden"], "value_hidden")

@@ -33,6 +33,7 @@ Optimization details: one Adam optimizer over both networks (eps 1e-5); advantag
 minibatch (``normalize_advantage``); gradient norms clipped to ``max_grad_norm`` *separately* for
 the policy and the value network (they share no parameter, so one's large value-loss gradient does
 not shrink the other's step; SB3 clips the two together); optional linear learning-rate decay.
+Exploration noise is white unless ``noise_beta > 0`` (colored noise, :mod:`~adherent_lite.rl.exploration`).
 ``torch_threads`` (default 1, the fastest for small networks on a shared 2-core machine) is applied
 while building the networks and during :meth:`PPO.learn`, and the caller's setting is restored after.
 Raise it on a dedicated multi-core machine for the 512-128 networks of Table 4.3.

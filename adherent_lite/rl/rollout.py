@@ -10,7 +10,10 @@ faces the environments; the update that consumes its batches is in :mod:`adheren
   the rollout evaluates V on it to bootstrap truncated episodes (``final_values`` of
   :func:`~adherent_lite.rl.returns.gae`), and terminated episodes are not bootstrapped.
 * Actions are Gaussian samples mapped into the Box by ``action_mode`` ("clip" or "squash", see
-  :func:`~adherent_lite.rl.policies.to_env_action`).
+  :func:`~adherent_lite.rl.policies.to_env_action`). The standard-normal noise of the samples is
+  white by default; ``noise_beta > 0`` draws it colored instead (spectrum ~ ``f ** -noise_beta``,
+  one sequence per env and action dimension over each rollout, see
+  :mod:`~adherent_lite.rl.exploration`), same marginal N(0, 1), so the log-probabilities are unchanged.
 * Reward components: if the environment's ``info`` holds ``info["reward_terms"]`` (the key is
   :data:`REWARD_TERMS_KEY`), a dict of per-step scalar reward terms, their per-episode sums are
   logged as ``reward_terms/<name>`` (mean over the last ``stats_window`` episodes), as in the
@@ -40,6 +43,7 @@ import numpy as np
 import torch
 
 from adherent_lite.checks import as_count
+from adherent_lite.rl.exploration import colored_noise
 from adherent_lite.rl.policies import RunningMeanStd, gaussian_log_prob, to_env_action
 
 REWARD_TERMS_KEY = "reward_terms"
@@ -79,6 +83,7 @@ class RolloutsBase:
         self.action_high = act_space.high.astype(np.float64)
         self.action_dtype = act_space.dtype
         self.action_mode = config["action_mode"]
+        self.noise_beta = config["noise_beta"]
         self.obs_rms = RunningMeanStd(self.obs_dim, clip=config["obs_clip"]) if config["normalize_obs"] else None
         self.env_seed = env_seed
         self.episodes: deque[dict] = deque(maxlen=config["stats_window"])
@@ -180,11 +185,16 @@ class Rollouts(RolloutsBase):
         first, total = self.shard
         log_std = policy.log_std.detach()
         std = log_std.exp()
+        colored = None
+        if self.noise_beta > 0 and T > 1:  # one sequence per env and action over the rollout
+            colored = colored_noise(self.noise_beta, total * self.act_dim, T, noise).reshape(total, self.act_dim, T)
+            colored = colored[first:first + n].permute(2, 0, 1)
         with torch.no_grad():
             for t in range(T):
                 o, ot = self._obs_tensor(np.asarray(self._obs, dtype=np.float64), update=obs_stats)
                 mean = policy(ot)
-                u = mean + std * torch.randn((total, self.act_dim), generator=noise)[first:first + n]
+                eps = torch.randn((total, self.act_dim), generator=noise)[first:first + n] if colored is None else colored[t]
+                u = mean + std * eps
                 buf["obs"][t] = o
                 buf["u"][t] = u.numpy()
                 buf["mean"][t] = mean.numpy()
