@@ -108,5 +108,11 @@ def test_a_200_N_push_sends_the_capture_point_out_of_the_feet():
     assert r.excursion[0, 0] < -0.03 and not r.fell[0, 0]
     predicted = r.lip_jump[1] + r.feet_depth[1, 0]
     assert 0.1 < r.excursion[1, 0] and abs(r.excursion[1, 0] - predicted) < 0.1 and r.fell[1, 0]
+    # in two processes: the same numbers, bit for bit
+    again = dcm_excursion(ZeroPolicy(), magnitudes=[0.0, 200.0], directions=1, seed=1000, settle=0.5, workers=2)
+    for name in ("excursion", "feet_depth", "fell", "lip_jump"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(r, name))
     with pytest.raises(ValueError, match="magnitudes"):
         dcm_excursion(ZeroPolicy(), magnitudes=[-1.0])
+    with pytest.raises(TypeError, match="predict"):
+        dcm_excursion(object(), magnitudes=[0.0])

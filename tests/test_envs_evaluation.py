@@ -247,3 +247,71 @@ def test_gaussian_action_noise_is_seeded_and_has_the_std():
         GaussianActionNoise(lambda o: o, 0.1)
     with pytest.raises(ValueError, match="std"):
         GaussianActionNoise(ZeroPolicy(), -0.1)
+
+
+def test_parallel_evaluations_equal_the_serial_ones():
+    """workers=2 runs the same trials in two processes: bit-identical results, returns included."""
+    from functools import partial
+
+    from adherent_lite.envs import PostureReturnPolicy, evaluate_standing
+    from adherent_lite.envs.evaluation import protocol_env, run_trials
+
+    policy = PostureReturnPolicy(10.0)
+    kw = dict(magnitudes=[0, 150], directions=3, trials=1, seed=0, push_time=0.4, check_time=1.6, progress=False)
+    serial, parallel = (evaluate_planar_pushes(policy, workers=w, **kw) for w in (1, 2))
+    np.testing.assert_array_equal(serial.success, parallel.success)
+    np.testing.assert_array_equal(serial.fall_times, parallel.fall_times)
+    st = [evaluate_standing(policy, episodes=3, episode_length=1.5, seed=1, progress=False, workers=w) for w in (1, 3)]
+    np.testing.assert_array_equal(st[0].fall_times, st[1].fall_times)
+    rp = [evaluate_random_pushes(ZeroPolicy(), magnitudes=[300], durations=[0.2], trials=2, episode_length=2.0,
+                                 mean_interval=0.5, settle_time=0.3, progress=False, workers=w) for w in (1, 2)]
+    np.testing.assert_array_equal(rp[0].consecutive, rp[1].consecutive)
+    np.testing.assert_array_equal(rp[0].pushes_applied, rp[1].pushes_applied)
+    # the episodes themselves are the same, to the last bit of their summed reward
+    jobs = [(s, None) for s in (3, 4, 5)]
+    make = partial(protocol_env, 1.0, 2.0, 0.8, None)
+    assert run_trials(make, policy, jobs, workers=1) == run_trials(make, policy, jobs, workers=2)
+
+
+def test_parallel_evaluations_reject_stateful_policies_and_report_worker_errors():
+    import os
+    import time
+    from functools import partial
+
+    from adherent_lite.envs.evaluation import protocol_env, run_trials
+    from adherent_lite.envs.policies import GaussianActionNoise
+
+    with pytest.raises(ValueError, match="workers=1"):
+        evaluate_planar_pushes(GaussianActionNoise(ZeroPolicy(), 0.1), magnitudes=[0], directions=2, workers=2)
+    with pytest.raises(ValueError, match="workers must be >= 1"):
+        evaluate_planar_pushes(ZeroPolicy(), magnitudes=[0], directions=1, workers=0)
+    with pytest.raises(ValueError, match="episode_length"):  # bad arguments raise here, not in a worker
+        run_trials(partial(protocol_env, 1.0, 2.0, -1.0, None), ZeroPolicy(), [(0, None)] * 2, workers=2)
+
+    parent = os.getpid()
+
+    def policy(obs):
+        if os.getpid() != parent:
+            raise RuntimeError("boom in the worker")
+        time.sleep(0.1)  # leave the worker time to start and take a job
+        return np.zeros(23)
+
+    with pytest.raises(RuntimeError, match="evaluation worker failed: RuntimeError: boom in the worker"):
+        run_trials(partial(protocol_env, 1.0, 0.0, 0.2, None), policy, [(k, None) for k in range(6)], workers=2)
+
+
+def _square(x):
+    if x < 0:
+        raise ValueError(f"negative {x}")
+    return x * x
+
+
+def test_process_map_keeps_the_order_and_raises_the_jobs_errors():
+    from adherent_lite.envs.evaluation import process_map
+
+    assert list(process_map(_square, range(7), workers=3)) == [x * x for x in range(7)]
+    assert list(process_map(_square, [3], workers=4)) == [9]
+    with pytest.raises(ValueError, match="negative -2"):
+        list(process_map(_square, [1, -2, 3], workers=2))
+    with pytest.raises(ValueError, match="workers must be >= 1"):
+        list(process_map(_square, [1, 2], workers=0))

@@ -45,8 +45,9 @@ def test_demos_are_written_resumed_and_read_back(tmp_path, monkeypatch):
     assert rd.replay_sensitivity(tmp_path, 0.0) == (2, 2)  # replayed in its own protocol, each stands again
     calls = []
 
-    def fake_replay(magnitude, angle, actions, noise, steps, noise_seed, seed, **protocol):
-        calls.append((magnitude, seed, noise, steps, noise_seed, protocol["push_time"], protocol["check_time"]))
+    def fake_replay(magnitude, angle, actions, action_noise, noise_steps, noise_seed, seed, **protocol):
+        calls.append((magnitude, seed, action_noise, noise_steps, noise_seed, protocol["push_time"],
+                      protocol["check_time"]))
         return noise_seed == 0, None
 
     monkeypatch.setattr(rd, "replay_recovery", fake_replay)
@@ -129,3 +130,8 @@ def test_a_feedback_policy_is_recorded_in_the_same_protocol_as_the_control(tmp_p
     demos = rd.record_policy_demos(PostureReturnPolicy(10.0), tmp_path, 60.0, directions=2)
     assert demos.trials == demos.stood == 2 and len(demos.observations) == 2 * (steps - 1)
     assert rd.replay_sensitivity(tmp_path, 0.0) == (2, 2)
+    # in two processes: the same recordings and replays
+    again = rd.record_policy_demos(PostureReturnPolicy(10.0), tmp_path / "two", 60.0, directions=2, workers=2)
+    assert np.array_equal(again.observations, demos.observations) and np.array_equal(again.actions, demos.actions)
+    assert rd.replay_sensitivity(tmp_path / "two", 0.2, noise_seeds=2, workers=2) == rd.replay_sensitivity(
+        tmp_path, 0.2, noise_seeds=2)

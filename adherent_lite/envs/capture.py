@@ -21,11 +21,12 @@ that the policy's joint-velocity bound (π rad/s, §4.2.1) sets for a step of a 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
 from adherent_lite.checks import as_array, as_count, as_positive
-from adherent_lite.envs.evaluation import protocol_env, run_episode, trial_seeds
+from adherent_lite.envs.evaluation import as_policy, protocol_env, run_episode, run_trials, trial_seeds
 from adherent_lite.envs.pushes import Push
 from adherent_lite.envs.rewards import convex_hull_2d
 from adherent_lite.lip import GRAVITY, dcm, omega_from_height
@@ -135,50 +136,55 @@ def feet_polygon(env) -> np.ndarray:
     return convex_hull_2d(np.hstack(corners)[:2].T)
 
 
+def _excursion_trial(env, policy, seed, options, push_time: float, duration: float) -> dict:
+    """One :func:`dcm_excursion` cell (a :func:`~adherent_lite.envs.evaluation.run_trials` trial): ξ's
+    signed distance from the feet when the push starts (``before``) and ends (``after``), the CoM
+    height ``z`` at its start, the robot's ``mass`` and whether it ``fell``."""
+    state = {}
+
+    def record(env, obs, info):
+        m, t = env.measurements, info["time"]
+        if "hull" not in state and t >= push_time - 1e-9:
+            state.update(hull=feet_polygon(env), z=m.com_position[2])
+            state["omega"] = omega_from_height(state["z"])
+            state["before"] = polygon_signed_distance(dcm(m.com_position[:2], m.com_velocity[:2], state["omega"]),
+                                                      state["hull"])
+        if "hull" in state and "after" not in state and t >= push_time + duration - 1e-9:
+            state["after"] = polygon_signed_distance(dcm(m.com_position[:2], m.com_velocity[:2], state["omega"]),
+                                                     state["hull"])
+
+    out = run_episode(env, policy, seed=seed, options=options, callback=record)
+    return {"fell": out["fell"], "mass": env.robot.mass, **{k: state[k] for k in ("before", "after", "z") if k in state}}
+
+
 def dcm_excursion(policy, magnitudes=(50, 100, 200), directions: int = 8, friction: float = 1.0, seed: int = 0,
                   duration: float = 0.2, push_time: float = 3.0, settle: float = 1.0, joint_noise_deg: float = 2.0,
-                  env_kwargs: dict | None = None) -> DcmExcursion:
+                  env_kwargs: dict | None = None, workers: int = 1) -> DcmExcursion:
     """Measured ξ after planar pushes on the base (module docstring), one trial per cell from the
     initial state of :func:`~adherent_lite.envs.evaluation.evaluate_planar_pushes`' first trial:
     its signed distance from :func:`feet_polygon` when the push starts and when it ends; the
-    episode then runs ``settle`` s more to tell whether the robot fell."""
-    from adherent_lite.envs.evaluation import as_policy
-
+    episode then runs ``settle`` s more to tell whether the robot fell. ``workers``: processes, as
+    in :func:`~adherent_lite.envs.evaluation.run_trials` (same results)."""
     mags = np.atleast_1d(as_array(magnitudes, [(...,)], "magnitudes")).astype(float)
     if mags.ndim != 1 or mags.size == 0 or np.any(mags < 0):
         raise ValueError(f"magnitudes must be a non-empty list of forces >= 0 N; got {magnitudes!r}")
     directions = as_count(directions, "directions")
     settle = as_positive(settle, "settle")
-    act = as_policy(policy)
+    as_policy(policy)
     angles = 2.0 * np.pi * np.arange(directions) / directions
-    env = protocol_env(friction, joint_noise_deg, push_time + duration + settle, env_kwargs)
+    make_env = partial(protocol_env, friction, joint_noise_deg, push_time + duration + settle, env_kwargs)
     (trial_seed,) = trial_seeds(seed, 1)
+    jobs = [(trial_seed, {"pushes": [Push(push_time, duration, (mag * np.cos(th), mag * np.sin(th), 0.0), "root_link")]
+                          if mag > 0 else []}) for mag in mags for th in angles]
+    outs = run_trials(make_env, policy, jobs, workers, trial=partial(_excursion_trial, push_time=push_time,
+                                                                     duration=duration))
     shape = (len(mags), directions)
-    excursion, depth, fell = np.full(shape, np.nan), np.full(shape, np.nan), np.zeros(shape, bool)
+    fell = np.reshape([o["fell"] for o in outs], shape)
+    excursion = np.reshape([o.get("after", np.nan) for o in outs], shape)
+    depth = np.reshape([o["before"] if "after" in o else np.nan for o in outs], shape)
     jump = np.zeros(len(mags))
-    try:
-        for i, mag in enumerate(mags):
-            for j, th in enumerate(angles):
-                push = Push(push_time, duration, (mag * np.cos(th), mag * np.sin(th), 0.0), "root_link")
-                state = {}
-
-                def record(env, obs, info, state=state):
-                    m, t = env.measurements, info["time"]
-                    if "hull" not in state and t >= push_time - 1e-9:
-                        state.update(hull=feet_polygon(env), z=m.com_position[2])
-                        state["omega"] = omega_from_height(state["z"])
-                        state["before"] = polygon_signed_distance(
-                            dcm(m.com_position[:2], m.com_velocity[:2], state["omega"]), state["hull"])
-                    if "hull" in state and "after" not in state and t >= push_time + duration - 1e-9:
-                        state["after"] = polygon_signed_distance(
-                            dcm(m.com_position[:2], m.com_velocity[:2], state["omega"]), state["hull"])
-
-                out = run_episode(env, act, seed=trial_seed, options={"pushes": [push] if mag > 0 else []},
-                                  callback=record)
-                fell[i, j] = out["fell"]
-                if "after" in state:
-                    excursion[i, j], depth[i, j] = state["after"], state["before"]
-                    jump[i] = lip_dcm_jump(mag, duration, env.robot.mass, state["z"])
-    finally:
-        env.close()
+    for i, mag in enumerate(mags):
+        for o in outs[i * directions:(i + 1) * directions]:
+            if "after" in o:
+                jump[i] = lip_dcm_jump(mag, duration, o["mass"], o["z"])
     return DcmExcursion(mags, angles, excursion, fell, depth, jump)

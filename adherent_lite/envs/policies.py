@@ -97,7 +97,10 @@ class GaussianActionNoise:
 
     ``joints``: names of the controlled joints that get noise (default: all 23), e.g. only the legs,
     which close a kinematic chain through the ground in double support, or only the arms, which do not.
+    Its generator runs on from one episode to the next (``stateful``), so parallel evaluations refuse it.
     """
+
+    stateful = True
 
     def __init__(self, policy, std: float, seed: int = 0, joints=None):
         from adherent_lite.checks import as_real

@@ -23,7 +23,6 @@ import argparse
 import dataclasses
 import io
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,7 +30,7 @@ import numpy as np
 
 from adherent_lite.atomic_files import atomic_write_bytes
 from adherent_lite.checks import as_count, as_real
-from adherent_lite.envs.evaluation import progress_bar, trial_seeds
+from adherent_lite.envs.evaluation import process_map, progress_bar, trial_seeds
 from adherent_lite.envs.observation import N_CONTROLLED
 from adherent_lite.envs.policies import (PostureReturnPolicy, load_pretrained_push_policy, load_push_policy,
                                          save_push_policy)
@@ -88,20 +87,28 @@ def _record(job: dict) -> tuple[int, bytes]:
     return job["index"], _demo_bytes(r, job["seed"], job["options"], time.perf_counter() - t0)
 
 
-def record_policy_demos(policy, out_dir, magnitude: float, directions: int = 12, seed: int = 200) -> RecoveryDemos:
+def _policy_demo(job: tuple) -> bytes:
+    policy, magnitude, angle, reset_seed = job
+    t0 = time.perf_counter()
+    r = policy_recovery(policy, magnitude, angle, seed=reset_seed, **PROTOCOL)
+    return _demo_bytes(r, reset_seed, PROTOCOL, time.perf_counter() - t0)
+
+
+def record_policy_demos(policy, out_dir, magnitude: float, directions: int = 12, seed: int = 200,
+                        workers: int = 1) -> RecoveryDemos:
     """The same files for a feedback ``policy`` (:func:`~adherent_lite.envs.push_protocol.policy_recovery`).
 
     One trial per direction of a ``magnitude`` N planar push, with the first initial state of the
-    planar-push protocol of ``seed``: the control for :func:`replay_sensitivity`.
+    planar-push protocol of ``seed``: the control for :func:`replay_sensitivity`. ``workers``:
+    processes (:func:`~adherent_lite.envs.evaluation.process_map`; ``policy`` is pickled to them).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     directions = as_count(directions, "directions")
     reset_seed = trial_seeds(seed, 1)[0]
-    for j in range(directions):
-        t0 = time.perf_counter()
-        r = policy_recovery(policy, magnitude, 2 * np.pi * j / directions, seed=reset_seed, **PROTOCOL)
-        atomic_write_bytes(out / f"demo_{j:05d}.npz", _demo_bytes(r, reset_seed, PROTOCOL, time.perf_counter() - t0))
+    jobs = [(policy, magnitude, 2 * np.pi * j / directions, reset_seed) for j in range(directions)]
+    for j, data in enumerate(process_map(_policy_demo, jobs, workers)):
+        atomic_write_bytes(out / f"demo_{j:05d}.npz", data)
     return load_recovery_demos(out)
 
 
@@ -133,14 +140,9 @@ def record_recovery_demos(out_dir, trials: int, seed: int = DEMO_SEED, magnitude
     todo = [dict(t, settings=settings, options=options, student=student) for t in demo_trials(trials, seed, magnitudes)
             if not (out / f"demo_{t['index']:05d}.npz").exists()]
     with progress_bar(len(todo), "recovery demonstrations", progress) as bar:
-        pool = ProcessPoolExecutor(max_workers=jobs) if jobs > 1 else None
-        try:
-            for index, data in (pool.map(_record, todo) if pool else map(_record, todo)):
-                atomic_write_bytes(out / f"demo_{index:05d}.npz", data)
-                bar.update()
-        finally:
-            if pool:
-                pool.shutdown(cancel_futures=True)
+        for index, data in process_map(_record, todo, jobs):
+            atomic_write_bytes(out / f"demo_{index:05d}.npz", data)
+            bar.update()
     return load_recovery_demos(out)
 
 
@@ -180,27 +182,32 @@ def _stood(path: Path) -> bool:
 
 
 def replay_sensitivity(out_dir, action_noise: float, noise_steps: int | None = None, noise_seeds: int = 3,
-                       trials: int | None = None) -> tuple[int, int]:
+                       trials: int | None = None, workers: int = 1) -> tuple[int, int]:
     """How many open-loop replays of the stood demonstrations in ``out_dir`` still stand under action noise.
 
     Each stood trial (the first ``trials`` of them) is replayed ``noise_seeds`` times from its own
     push and initial state with N(0, ``action_noise``) rad/s on its first ``noise_steps`` executed
     actions (:func:`~adherent_lite.envs.push_protocol.replay_recovery`). Returns ``(stood, replays)``.
     The search did not ask for robustness, so this measures how exactly a student must imitate it.
+    ``workers``: processes (:func:`~adherent_lite.envs.evaluation.process_map`; same results).
     """
     files = [f for f in sorted(Path(out_dir).glob("demo_*.npz")) if _stood(f)]
     if not files:
         raise FileNotFoundError(f"no stood demonstrations in {out_dir}")
     files = files[:None if trials is None else as_count(trials, "trials")]
-    stood = replays = 0
+    jobs = []
     for f in files:
         with np.load(f) as d:
             for k in range(as_count(noise_seeds, "noise_seeds") if action_noise else 1):
-                ok, _ = replay_recovery(float(d["magnitude"]), float(d["angle"]), d["executed"], action_noise,
-                                        noise_steps, noise_seed=k, seed=int(d["seed"]),
-                                        **{key: float(d[key]) for key in PROTOCOL})
-                stood, replays = stood + ok, replays + 1
-    return stood, replays
+                jobs.append(dict(magnitude=float(d["magnitude"]), angle=float(d["angle"]), actions=d["executed"],
+                                 action_noise=action_noise, noise_steps=noise_steps, noise_seed=k, seed=int(d["seed"]),
+                                 **{key: float(d[key]) for key in PROTOCOL}))
+    stood = [ok for ok, _ in process_map(_replay, jobs, workers)]
+    return sum(stood), len(stood)
+
+
+def _replay(job: dict) -> tuple[bool, float | None]:
+    return replay_recovery(**job)
 
 
 def clone_recovery_policy(demos: RecoveryDemos, out_path, base=None, posture_states: int = 10_000,

@@ -15,14 +15,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from adherent_lite.atomic_files import atomic_write_csv, read_csv_rows
 from adherent_lite.checks import as_choice, as_count
-from adherent_lite.envs.evaluation import PlanarPushResult, progress_bar, protocol_values, trial_seeds
+from adherent_lite.envs.evaluation import PlanarPushResult, process_map, progress_bar, protocol_values, trial_seeds
 from adherent_lite.envs.recovery_search import CEMSettings, receding_horizon_recovery, search_recovery
 
 FIELDS = ("magnitude", "direction", "directions", "angle", "trial", "trials", "seed", "method", "success", "fall_time",
@@ -80,19 +79,10 @@ def searched_recovery_grid(out, magnitudes, directions: int = 12, trials: int = 
                  for m in mags for j in range(directions) for k, s in enumerate(trial_seeds(seed, trials))
                  if (float(m), j, k, method) not in done]
     with progress_bar(len(jobs_todo), f"searched recoveries ({method})", progress) as bar:
-        if jobs == 1:
-            finished = map(_run_trial, jobs_todo)
-        else:
-            pool = ProcessPoolExecutor(max_workers=jobs)
-            finished = pool.map(_run_trial, jobs_todo)
-        try:
-            for row in finished:
-                rows.append(row)
-                _write_rows(out, rows)
-                bar.update()
-        finally:
-            if jobs > 1:
-                pool.shutdown(cancel_futures=True)
+        for row in process_map(_run_trial, jobs_todo, jobs):
+            rows.append(row)
+            _write_rows(out, rows)
+            bar.update()
     return load_searched_recoveries(out, method=method)
 
 

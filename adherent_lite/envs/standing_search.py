@@ -32,7 +32,6 @@ from __future__ import annotations
 import argparse
 import io
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from itertools import count
 from pathlib import Path
@@ -43,7 +42,7 @@ from adherent_lite.atomic_files import atomic_write_bytes, atomic_write_csv, rea
 from adherent_lite.checks import as_count, as_positive, as_rng
 from adherent_lite.envs.config import AGENT_DT, MAX_JOINT_VELOCITY
 from adherent_lite.envs.observation import N_CONTROLLED
-from adherent_lite.envs.evaluation import StandingResult, as_policy, progress_bar, standing_env, trial_seeds
+from adherent_lite.envs.evaluation import StandingResult, as_policy, process_map, progress_bar, standing_env, trial_seeds
 from adherent_lite.envs.policies import PostureReturnPolicy
 from adherent_lite.envs.push_protocol import PRE_PUSH_GAIN, check_actions
 from adherent_lite.envs.recovery_search import CEMSettings, replanned_segments
@@ -188,15 +187,10 @@ def searched_standing(out, episodes: int = 16, seed: int = 0, episode_length: fl
                  record_dir=None if record_dir is None else str(record_dir))
             for k, s in enumerate(trial_seeds(seed, episodes)) if k not in done]
     with progress_bar(len(todo), "searched standing", progress) as bar:
-        pool = ProcessPoolExecutor(max_workers=jobs) if jobs > 1 else None
-        try:
-            for row in (pool.map if pool else map)(_run_episode, todo):
-                rows.append(row)
-                atomic_write_csv(out, FIELDS, sorted(rows, key=lambda r: int(r["episode"])))
-                bar.update()
-        finally:
-            if pool:
-                pool.shutdown(cancel_futures=True)
+        for row in process_map(_run_episode, todo, jobs):
+            rows.append(row)
+            atomic_write_csv(out, FIELDS, sorted(rows, key=lambda r: int(r["episode"])))
+            bar.update()
     return load_searched_standing(out)
 
 
