@@ -168,11 +168,12 @@ def run_trials(make_env, policy, jobs, workers: int = 1, bar=None, trial=run_epi
     """``trial(env, policy, seed=seed, options=options)`` for each ``(seed, options)`` of ``jobs``, in job order.
 
     ``trial`` defaults to :func:`run_episode`; another one (a module-level function, which returns
-    something picklable) may record more of each episode. ``make_env()`` builds the environment. With ``workers > 1`` this process and ``workers - 1``
-    worker processes (forked where the platform can, else spawned: then ``make_env`` and ``policy``
-    must be picklable) take the jobs one at a time from a shared counter, each in its own environment.
-    A trial depends only on its reset seed and options, so the results equal those of ``workers=1``.
-    ``bar`` (a tqdm bar) advances once per finished trial.
+    something picklable) may record more of each episode. ``make_env()`` builds the environment.
+    With ``workers > 1`` this process and ``workers - 1`` worker processes (forked where the platform
+    can, else spawned: then ``make_env`` and ``policy`` must be picklable) take the jobs one at a time
+    from a shared counter, each in its own environment. A trial depends only on its reset seed and
+    options, so the results equal those of ``workers=1``. A worker's error is raised here (as
+    RuntimeError, with its message). ``bar`` (a tqdm bar) advances once per finished trial.
     """
     workers = as_count(workers, "workers")
     jobs = list(jobs)
