@@ -130,16 +130,16 @@ def test_landing_table_cli_writes_the_table(monkeypatch, tmp_path, capsys):
 
     calls = []
 
-    def fake(policies, episodes, episode_length, seed, progress=None):
-        calls.append((sorted(policies), episodes, episode_length, seed))
+    def fake(policies, episodes, episode_length, seed, progress=None, workers=1):
+        calls.append((sorted(policies), episodes, episode_length, seed, workers))
         return LandingTable(seed, episode_length, np.zeros(2), np.array([0.01, -0.01]),
                             {n: np.array([False, True]) for n in policies})
 
     monkeypatch.setattr(landing, "landing_table", fake)
     out = tmp_path / "t.csv"
     assert cli.main(["landing-table", "--out", str(out), "--episodes", "2", "--seed", "7",
-                     "--episode-length", "3"]) == 0
-    assert calls == [(["posture_return", "shipped", "zero"], 2, 3.0, 7)]
+                     "--episode-length", "3", "--workers", "2"]) == 0
+    assert calls == [(["posture_return", "shipped", "zero"], 2, 3.0, 7, 2)]
     assert load_landing_table(out).stood["shipped"].tolist() == [False, True]
     assert "outside the feet at the reset in 1" in capsys.readouterr().out
     assert cli.DELEGATED["landing-table"][:2] == ("adherent_lite.envs.landing", landing_table_main.__name__)

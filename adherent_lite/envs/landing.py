@@ -66,13 +66,13 @@ class LandingTable:
 
 
 def landing_table(policies: dict, episodes: int = 100, episode_length: float = 8.0, seed: int = 0,
-                  env_kwargs: dict | None = None, progress: bool | None = None) -> LandingTable:
+                  env_kwargs: dict | None = None, progress: bool | None = None, workers: int = 1) -> LandingTable:
     """:func:`initial_excursions` and :func:`~adherent_lite.envs.evaluate_standing` of each of
-    ``policies`` (name -> policy) on the same episodes."""
+    ``policies`` (name -> policy) on the same episodes (``workers`` processes each, same results)."""
     if not isinstance(policies, dict) or not policies:
         raise ValueError("policies must be a non-empty dict name -> policy")
     exc = initial_excursions(episodes, seed, env_kwargs)
-    stood = {name: evaluate_standing(policy, episodes, episode_length, seed, progress, env_kwargs).success
+    stood = {name: evaluate_standing(policy, episodes, episode_length, seed, progress, env_kwargs, workers).success
              for name, policy in policies.items()}
     return LandingTable(int(seed), float(episode_length), exc[:, 0], exc[:, 1], stood)
 
@@ -148,10 +148,11 @@ def landing_table_main(argv=None) -> int:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0, help="the evaluate_standing seed")
     parser.add_argument("--episode-length", type=float, default=8.0, help="seconds")
+    parser.add_argument("--workers", type=int, default=1, help="processes per evaluation (same results)")
     args = parser.parse_args(argv)
     policies = {"zero": ZeroPolicy(), "posture_return": PostureReturnPolicy(10.0),
                 "shipped": load_pretrained_push_policy()}
-    table = landing_table(policies, args.episodes, args.episode_length, args.seed, progress=True)
+    table = landing_table(policies, args.episodes, args.episode_length, args.seed, progress=True, workers=args.workers)
     save_landing_table(table, args.out)
     inside = table.dcm_excursion <= 0
     print(f"{len(inside)} episodes, DCM outside the feet at the reset in {int((~inside).sum())}; stood: "
