@@ -12,7 +12,7 @@ faces the environments; the update that consumes its batches is in :mod:`adheren
 * Actions are Gaussian samples mapped into the Box by ``action_mode`` ("clip" or "squash", see
   :func:`~adherent_lite.rl.policies.to_env_action`). The standard-normal noise of the samples is
   white by default; ``noise_beta > 0`` draws it colored instead (spectrum ~ ``f ** -noise_beta``,
-  one sequence per env and action dimension over each rollout, see
+  one sequence per env and action dimension over each rollout of at least 2 steps, see
   :mod:`~adherent_lite.rl.exploration`), same marginal N(0, 1), so the log-probabilities are unchanged.
 * Reward components: if the environment's ``info`` holds ``info["reward_terms"]`` (the key is
   :data:`REWARD_TERMS_KEY`), a dict of per-step scalar reward terms, their per-episode sums are
@@ -186,7 +186,7 @@ class Rollouts(RolloutsBase):
         log_std = policy.log_std.detach()
         std = log_std.exp()
         colored = None
-        if self.noise_beta > 0 and T > 1:  # one sequence per env and action over the rollout
+        if self.noise_beta > 0 and T > 1:  # one sequence per env and action over the rollout (1 step: white)
             colored = colored_noise(self.noise_beta, total * self.act_dim, T, noise).reshape(total, self.act_dim, T)
             colored = colored[first:first + n].permute(2, 0, 1)
         with torch.no_grad():
